@@ -10,7 +10,11 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 OURS = ("sim", "vfc", "mavlink_bridge", "logs")
-COMPOSITION_ROOTS = {"vfc.app", "vfc.cli", "vfc.__main__", "vfc.replay"}
+COMPOSITION_ROOTS = {"vfc.app", "vfc.cli", "vfc.__main__", "vfc.replay",
+                     # The pytest plugin builds whole vehicles for users' tests as vfc.app does: its vehicle
+                     # wires sim, vfc and mavlink_bridge with the logs, its report reads logs, its client
+                     # and proxy are pymavlink ground-station tooling, not part of the vehicle.
+                     "vfc.testing.vehicle", "vfc.testing.report", "vfc.testing.client", "vfc.testing.plugin"}
 
 # package -> packages of ours it may import (besides itself)
 ALLOWED = {
