@@ -118,10 +118,11 @@ class VehicleFactory:
         self.vehicles: list = []
 
     def start(self, **overrides):
-        """One more vehicle (its sysid: the next free one unless given), started and armable."""
+        """One more vehicle, started and armable; its sysid, unless given: the configured one (1, or the
+        marker's) for the first, one more for each next."""
         from vfc.testing.vehicle import TestVehicle
 
-        sysid = overrides.pop("sysid", len(self.vehicles) + 1)
+        sysid = overrides.pop("sysid", self.config.sysid + len(self.vehicles))
         config = dataclasses.replace(self.config, sysid=sysid, **overrides)
         directory = self.directory / f"vehicle{sysid}"
         directory.mkdir(parents=True, exist_ok=True)
@@ -131,8 +132,8 @@ class VehicleFactory:
         return vehicle.start()
 
     def __call__(self, count: int, **overrides) -> list:
-        """``count`` vehicles, sysids 1..count (or from ``first_sysid``)."""
-        first = overrides.pop("first_sysid", len(self.vehicles) + 1)
+        """``count`` more vehicles, sysids numbered on (from ``first_sysid`` if given)."""
+        first = overrides.pop("first_sysid", self.config.sysid + len(self.vehicles))
         return [self.start(sysid=first + k, **overrides) for k in range(count)]
 
     def finish(self, keep_logs: bool) -> None:
