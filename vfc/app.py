@@ -368,7 +368,7 @@ def run_vehicle(opts: RunOptions, out=sys.stdout) -> int:
         if bridge.reboot_requested:
             if logger["now"] is not None:
                 logger["now"].close()
-            _reboot(bridge, opts)
+            reboot_vehicle(bridge, opts)
             logger["now"] = start_log(bridge.sim, opts, sysid, bridge)
             if logger["now"] is not None:
                 print(f"\nvfc: rebooted; log {logger['now'].path}", file=out, flush=True)
@@ -403,7 +403,7 @@ def run_vehicle(opts: RunOptions, out=sys.stdout) -> int:
     return 0
 
 
-def _reboot(bridge, opts: RunOptions) -> None:
+def reboot_vehicle(bridge, opts: RunOptions) -> None:
     """PREFLIGHT_REBOOT_SHUTDOWN: a fresh vehicle with the same options and the current parameter values."""
     values = bridge.sim.params.snapshot()
     new_opts = RunOptions(**{**opts.__dict__, "extra_params": {**opts.extra_params, **values}})

@@ -193,3 +193,27 @@ def test_options_and_marker_errors(run_user_tests):
                             "--vfc-flavour", "px4")
     assert "1 passed" in result.stdout and "1 error" in result.stdout, result.stdout
     assert "@pytest.mark.vfc: unknown settings ['sped']" in result.stdout
+
+
+def test_a_reboot_request_restarts_the_vehicle_with_a_new_log(vfc_vehicle, client):
+    """PREFLIGHT_REBOOT_SHUTDOWN (param1 = 1) as ``vfc run`` serves it: a fresh vehicle on the same links,
+    parameters kept, a new log."""
+    vfc_vehicle.set_param("WPNAV_SPEED", 650.0)
+    vfc_vehicle.wait_until(lambda: vfc_vehicle.time > 2.0, sim_seconds=5)
+    ack = client.command_long(vfc_vehicle.sysid, client.mavlink.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN, 1, timeout=10)
+    assert ack is not None and ack.result == client.mavlink.MAV_RESULT_ACCEPTED
+    vfc_vehicle.wait_until(lambda: len(vfc_vehicle.log_paths) == 2, sim_seconds=5, what="a second log")
+    assert vfc_vehicle.time < 2.0                          # the new vehicle's clock started again
+    assert vfc_vehicle.param("WPNAV_SPEED") == 650.0
+    armable = client.mavlink.MAV_SYS_STATUS_PREARM_CHECK
+    vfc_vehicle.wait_until(lambda: vfc_vehicle.call(lambda sim: not sim.fc.prearm_failures())
+                           and client.last("SYS_STATUS").onboard_control_sensors_health & armable, sim_seconds=10)
+
+
+@pytest.mark.vfc(signing_key=bytes(range(32)))
+def test_the_marker_starts_a_signing_vehicle(vfc_vehicle, client):
+    """With a key from the start, every frame the vehicle sends is signed: MAVLink 2 incompat flag 1 and the
+    13-byte signature after header (10), payload and CRC (2). (This client holds no key: it does not check.)"""
+    for heartbeat in client.messages("HEARTBEAT", vfc_vehicle.sysid):
+        frame = heartbeat.get_msgbuf()
+        assert frame[2] & 0x01 and len(frame) == 10 + frame[1] + 2 + 13

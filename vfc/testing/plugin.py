@@ -8,7 +8,7 @@ marker and the failure report.
 - ``vfc_config``: the ``VehicleConfig`` the two build from (options, then the test's marker).
 - Options: ``--vfc-speedup`` (default 10), ``--vfc-airframe``, ``--vfc-flavour``, ``--vfc-keep-logs``.
 - Marker: ``@pytest.mark.vfc(speedup=20, home=(lat, lon, alt), params={...}, seed=..., link_seed=...,
-  airframe=..., flavour=..., warmup=..., log=...)``: any ``VehicleConfig`` field, for that test.
+  airframe=..., flavour=..., warmup=..., log=..., signing_key=...)``: any ``VehicleConfig`` field, for that test.
 - When a test fails, its report gets one section per vehicle: ``vfc log info`` of the vehicle's run, the
   path of its MCAP file and of its plot (with matplotlib). A passing test's logs are deleted unless
   ``--vfc-keep-logs``.
@@ -56,7 +56,8 @@ def _speedup(text: str) -> float:
 
 def pytest_configure(config: pytest.Config) -> None:
     config.addinivalue_line("markers", "vfc(**settings): settings of this test's vfc vehicles (speedup, home, "
-                                       "params, seed, link_seed, airframe, flavour, warmup, log)")
+                                       "params, seed, link_seed, sysid, airframe, flavour, warmup, log, "
+                                       "signing_key)")
 
 
 @pytest.hookimpl(wrapper=True, tryfirst=True)
@@ -68,8 +69,9 @@ def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo):
 
         for vehicle in vehicles:
             vehicle.stop()   # closes the log so it reads complete
-            item.add_report_section(call.when, f"vfc vehicle sysid {vehicle.sysid}",
-                                    log_report(vehicle.describe(), vehicle.log_path))
+            runs = vehicle.log_paths or [None]   # one log per run (a reboot starts a new one)
+            text = "\n\n".join(log_report(vehicle.describe(), path) for path in runs)
+            item.add_report_section(call.when, f"vfc vehicle sysid {vehicle.sysid}", text)
     report = yield
     item.stash.setdefault(REPORTS, {})[report.when] = report
     return report
@@ -144,8 +146,8 @@ class VehicleFactory:
         passed = all(r.passed for r in reports.values()) and "call" in reports
         if passed and not keep_logs:
             for vehicle in self.vehicles:
-                if vehicle.log_path is not None:
-                    vehicle.log_path.unlink(missing_ok=True)
+                for path in vehicle.log_paths:
+                    path.unlink(missing_ok=True)
 
 
 @pytest.fixture

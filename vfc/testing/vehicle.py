@@ -32,7 +32,7 @@ from typing import Any, TypeVar
 from mavlink_bridge.bridge import MavlinkBridge
 from mavlink_bridge.dialect import dialect_named
 from mavlink_bridge.links import LinkSpec
-from vfc.app import Pacer, RunOptions, build_simulation, start_log
+from vfc.app import Pacer, RunOptions, build_simulation, reboot_vehicle, start_log
 from vfc.testing.faults import LINK_FAULTS, cleared_params, fault_params
 from vfc.testing.ports import free_udp_port
 from vfc.testing.proxy import CLEAN, CUT, ImpairmentProxy
@@ -61,6 +61,7 @@ class VehicleConfig:
         sysid: its MAVLink system id.
         warmup: run the at-rest alignment unpaced (module docstring).
         log: write an MCAP log.
+        signing_key: a MAVLink 2 signing key (32 bytes) the vehicle starts with, as ``vfc run --signing-key``.
     """
 
     speedup: float = 10.0
@@ -73,6 +74,7 @@ class VehicleConfig:
     sysid: int = 1
     warmup: bool = True
     log: bool = True
+    signing_key: bytes | None = None
 
 
 @dataclass(frozen=True)
@@ -164,7 +166,7 @@ class TestVehicle:
         self.gcs_port = free_udp_port()
         self.proxy = ImpairmentProxy(self.gcs_port, seed=config.link_seed, lifetime=24 * 3600.0)
         self.link = LinkFaults(self.proxy)
-        self.log_path: Path | None = None
+        self.log_paths: list[Path] = []
         self._calls: queue.SimpleQueue = queue.SimpleQueue()
         self._schedule: list[tuple[float, int, Callable[[], None]]] = []
         self._scheduled = 0
@@ -178,16 +180,18 @@ class TestVehicle:
         self._sim_time = 0.0
         opts = RunOptions(airframe=config.airframe, speedup=config.speedup, home=config.home, seed=config.seed,
                           sysid=config.sysid, flavour=config.flavour, log_dir=str(self.directory),
-                          no_log=not config.log, extra_params={"SYSID_THISMAV": config.sysid, **config.params})
+                          no_log=not config.log, signing_key=config.signing_key,
+                          extra_params={"SYSID_THISMAV": config.sysid, **config.params})
         self.options = opts
         self.sim = build_simulation(opts)
         specs = [LinkSpec("udpout", "127.0.0.1", self.proxy.port), LinkSpec("udpin", "127.0.0.1", 0)]
-        self.bridge = MavlinkBridge(self.sim, specs, dialect=dialect_named(config.flavour), sysid=config.sysid)
+        self.bridge = MavlinkBridge(self.sim, specs, dialect=dialect_named(config.flavour), sysid=config.sysid,
+                                    signing_key=config.signing_key)
         self.port = self.bridge.links[1].local_address[1]
         self.sim.observers.append(lambda _s: self.bridge.pump())
         self.logger = start_log(self.sim, opts, config.sysid, self.bridge)
         if self.logger is not None:
-            self.log_path = Path(self.logger.path)
+            self.log_paths.append(Path(self.logger.path))
 
     # --- connection strings ---------------------------------------------------------------------------
     @property
@@ -287,12 +291,33 @@ class TestVehicle:
                 bridge.pump()
                 continue
             sim.step()
+            if bridge.reboot_requested:   # PREFLIGHT_REBOOT_SHUTDOWN: a fresh vehicle, as ``vfc run`` does
+                sim = self._reboot()
+                pacer.restart(sim.time)
             self._sim_time = sim.time
             while self._schedule and self._schedule[0][0] <= sim.time:
                 self._schedule.pop(0)[2]()
             if sim.tick % NOTIFY_TICKS == 0:
                 with self._ticked:
                     self._ticked.notify_all()
+
+    def _reboot(self):
+        """A fresh simulation with the current parameter values on the same links; a new log."""
+        if self.logger is not None:
+            self.logger.close()
+        self.bridge.taps.clear()
+        self.bridge.link_listeners.clear()
+        reboot_vehicle(self.bridge, self.options)
+        self.sim = self.bridge.sim
+        self.logger = start_log(self.sim, self.options, self.sysid, self.bridge)
+        if self.logger is not None:
+            self.log_paths.append(Path(self.logger.path))
+        return self.sim
+
+    @property
+    def log_path(self) -> Path | None:
+        """The MCAP log of the current run (after a reboot, the new one; ``log_paths`` has them all)."""
+        return self.log_paths[-1] if self.log_paths else None
 
     def _serve_calls(self) -> None:
         while True:
