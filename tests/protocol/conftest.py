@@ -23,7 +23,6 @@ from pathlib import Path
 
 import pytest
 
-from vfc.testing import ports
 from vfc.testing.client import MavlinkClient
 from vfc.testing.ports import free_instance, free_udp_port
 from vfc.testing.process import LINK_LINE, STARTUP_TIMEOUT, STOP_TIMEOUT, Launcher, VehicleProcess
@@ -31,9 +30,6 @@ from vfc.testing.process import wait_for as wait_until
 
 __all__ = ["LINK_LINE", "STARTUP_TIMEOUT", "STOP_TIMEOUT", "Launcher", "MavlinkClient", "ProtocolKit",
            "VehicleProcess", "free_instance", "free_udp_port", "wait_until"]
-
-_rng = ports._rng   # the port search's generator (a loader of this module may reseed it)
-
 
 @pytest.fixture
 def launch_vehicle(tmp_path: Path) -> Iterator[Launcher]:

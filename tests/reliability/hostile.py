@@ -22,7 +22,6 @@ from __future__ import annotations
 import importlib.util
 import math
 import os
-import random
 import select
 import socket
 import sys
@@ -50,11 +49,10 @@ def load_module(name: str, path: Path):
     return module
 
 
-# The protocol tests' launcher and client, shared rather than copied. This copy of that conftest keeps its
-# own record of the ports it handed out; it starts looking elsewhere than the protocol tests' copy does, so
-# the two never hand out the same port in one session.
+# The protocol tests' launcher and client, shared rather than copied. Their ports come from
+# vfc.testing.ports, one record per process, so this copy of that conftest and pytest's own never hand out
+# the same port.
 harness = load_module("_vfc_protocol_conftest", PROTOCOL_CONFTEST)
-harness._rng = random.Random(os.getpid() + 7919)
 free_udp_port = harness.free_udp_port
 
 

@@ -24,6 +24,7 @@ import queue
 import select
 import socket
 import threading
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -41,6 +42,7 @@ T = TypeVar("T")
 
 WARMUP_LIMIT = 60.0      # simulated s the warm-up may take before the vehicle is declared not armable
 CALL_TIMEOUT = 30.0      # wall s a call into the vehicle thread may wait (a stopped thread fails sooner)
+STALL_TIMEOUT = 60.0     # wall s without a tick after which a wait gives up (a hung vehicle, not a slow one)
 NOTIFY_TICKS = 12        # base ticks (10 ms simulated) between wake-ups of ``wait_until`` waiters
 
 
@@ -431,8 +433,10 @@ class TestVehicle:
     def wait_until(self, predicate: Callable[[], T], sim_seconds: float, what: str | None = None) -> T:
         """Wait until ``predicate()`` returns something true and return it; raise ``AssertionError`` once
         ``sim_seconds`` of *simulated* time have passed (however slow the machine) or the vehicle stopped.
-        ``predicate`` runs in the test's thread (it may read a client's state or call ``truth()``)."""
+        ``predicate`` runs in the test's thread (it may read a client's state or call ``truth()``). A vehicle
+        whose clock does not move for STALL_TIMEOUT s of wall time is an error (hung, not slow)."""
         deadline = self.time + sim_seconds
+        last_time, last_move = self.time, time.monotonic()
         while True:
             value = predicate()
             if value:
@@ -444,6 +448,11 @@ class TestVehicle:
                                      f"(vehicle time {self.time:.1f} s)")
             if not self.alive:
                 raise VehicleError("the vehicle stopped")
+            if self.time != last_time:
+                last_time, last_move = self.time, time.monotonic()
+            elif time.monotonic() - last_move > STALL_TIMEOUT:
+                raise VehicleError(f"the vehicle's clock stood still at {self.time:.2f} s for "
+                                   f"{STALL_TIMEOUT:g} s of wall time")
             with self._ticked:
                 self._ticked.wait(0.05)
 
