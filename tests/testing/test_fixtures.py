@@ -217,3 +217,16 @@ def test_the_marker_starts_a_signing_vehicle(vfc_vehicle, client):
     for heartbeat in client.messages("HEARTBEAT", vfc_vehicle.sysid):
         frame = heartbeat.get_msgbuf()
         assert frame[2] & 0x01 and len(frame) == 10 + frame[1] + 2 + 13
+
+
+def test_logs_and_reports_work_in_a_directory_with_spaces_and_non_ascii_names(tmp_path):
+    from vfc.testing.report import log_report
+    from vfc.testing.vehicle import TestVehicle, VehicleConfig
+
+    directory = tmp_path / "My Documents" / "vfc tëst"
+    vehicle = TestVehicle(VehicleConfig(), directory).start()
+    vehicle.wait_until(lambda: vehicle.time > 1.0, sim_seconds=3)
+    vehicle.stop()
+    assert vehicle.log_path.parent == directory and vehicle.log_path.is_file()
+    text = log_report(vehicle.describe(), vehicle.log_path, plot=False)
+    assert f"MCAP log: {vehicle.log_path}" in text and "complete   yes" in text
