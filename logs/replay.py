@@ -20,6 +20,7 @@ import logging
 import math
 import socket
 import time
+from collections import Counter
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Protocol
@@ -55,8 +56,15 @@ class Frame:
 
 def outgoing_frames(flight: FlightLog, start: float | None = None, end: float | None = None) -> list[Frame]:
     """The frames the vehicle sent between simulated times ``start`` and ``end`` [s] (inclusive; None = the
-    log's first / last frame), in the order they were sent."""
-    frames = [Frame(float(f["t"]), bytes(f["data"])) for f in flight.mavlink("out")]
+    log's first / last frame), in the order they were sent, to one peer: the one sent the most (each peer has
+    its own MAVLink sequence numbers, so one peer's frames are one gap-free stream; a log written before
+    frames were recorded per peer holds each broadcast once, on link 255, and is re-streamed whole)."""
+    sent = flight.mavlink("out")
+    streams = Counter((f["link"], f["peer"]) for f in sent)
+    if streams and (255, "*") not in streams:
+        chosen = max(sorted(streams), key=streams.__getitem__)
+        sent = [f for f in sent if (f["link"], f["peer"]) == chosen]
+    frames = [Frame(float(f["t"]), bytes(f["data"])) for f in sent]
     if not frames:
         raise ReplayError(f"{flight.path}: no MAVLink frames were sent in this flight (a 'vfc fly' log has "
                           "none): nothing to re-stream; 'vfc replay LOG --resim' re-simulates it")

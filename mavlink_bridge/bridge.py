@@ -22,11 +22,16 @@ from pymavlink.dialects.v20 import ardupilotmega as mav
 from mavlink_bridge import telemetry as tm
 from mavlink_bridge.commands import CommandHandler, from_int, from_long
 from mavlink_bridge.dialect import ARDUPILOT, Dialect
+from mavlink_bridge.ftp import FtpServer, Op
 from mavlink_bridge.links import LinkSpec, Peer, UdpLink
+from mavlink_bridge.log_transfer import LogServer
+from mavlink_bridge.logfiles import LogDirectory
 from mavlink_bridge.mission_protocol import MissionServer
 from mavlink_bridge.missions import VehicleMissionStore
 from mavlink_bridge.offboard import Offboard
-from mavlink_bridge.params import ParamServer
+from mavlink_bridge.pacing import PacedStreams
+from mavlink_bridge.param_file import PackedParam
+from mavlink_bridge.params import ParamServer, wire_type
 from mavlink_bridge.signing import DropReporter, Signing
 from vfc import __version__
 from vfc.types import CommandResult, Event, Result, Severity
@@ -59,11 +64,14 @@ class MavlinkBridge:
         signing_key: a 32-byte MAVLink 2 signing key (``mavlink_bridge.signing``): every frame sent is signed,
             unsigned, wrongly signed and replayed frames are dropped and counted; None: no signing until a
             SETUP_SIGNING sets a key.
+        log_files: the log directory served by MAVLink FTP and the log protocol (None: no logs served;
+            ``@PARAM/param.pck`` always is).
     """
 
     def __init__(self, sim, links: list[LinkSpec], dialect: Dialect = ARDUPILOT, sysid: int = 1, compid: int = 1,
                  instance: int = 0, clock: Callable[[], float] = time.monotonic,
-                 watch_gcs_link: bool = True, signing_key: bytes | None = None) -> None:
+                 watch_gcs_link: bool = True, signing_key: bytes | None = None,
+                 log_files: LogDirectory | None = None) -> None:
         self.sim = sim
         self.dialect = dialect
         self.sysid, self.compid, self.instance = sysid, compid, instance
@@ -80,11 +88,17 @@ class MavlinkBridge:
         self.mission_store = VehicleMissionStore(self)
         self.missions = MissionServer(self.mission_store, self.send, clock, target_system=sysid,
                                       target_component=compid)
+        self.log_files = log_files if log_files is not None else LogDirectory(None)
+        self.ftp = FtpServer(self.log_files, self._packed_params, clock)
+        self.log_server = LogServer(self.log_files, lambda: self.vehicle.fc.armed)
+        self.paced = PacedStreams()   # FTP bursts, log data and listings: a few frames per round
         self.flavour = dialect.flavour(self)   # the dialect's behaviours (dialect.Flavour: ArduPilot's)
         self.commands.handlers.update(self.flavour.command_handlers())
-        # Observers of the traffic: tap(direction "in"/"out", peer (None = every peer), message, wire bytes,
-        # wall time of the bridge round), and of the ground-station link (True = lost).
-        self.taps: list[Callable[[str, Peer | None, object, bytes, float], None]] = []
+        # Observers of the traffic: tap(direction "in"/"out", peer, message, wire bytes, wall time of the
+        # bridge round), once per datagram as it crossed the wire; sent_listeners(message), once per message
+        # sent or broadcast (peers or none); and of the ground-station link (True = lost).
+        self.taps: list[Callable[[str, Peer, object, bytes, float], None]] = []
+        self.sent_listeners: list[Callable[[object], None]] = []
         self.link_listeners: list[Callable[[bool], None]] = []
         self._now = clock()
         self.counters = {"rx": 0, "tx": 0, "bad": 0, "ignored": 0, "unknown": 0, "errors": 0}
@@ -134,34 +148,37 @@ class MavlinkBridge:
         return int(self.sim.tick * 1_000_000 // self.sim.base_rate)
 
     # --- sending ---------------------------------------------------------------------------------------
-    def _pack(self, msg, mavlink1: bool) -> bytes:
+    def _pack(self, msg, peer: Peer) -> bytes:
+        """Frame ``msg`` for ``peer`` with the peer's next sequence number (each peer is its own MAVLink
+        channel, as each ArduPilot channel has its own ``current_tx_seq``: every datagram it receives is the
+        next in its sequence, whatever the other peers are sent)."""
+        self.packer.seq = peer.tx_seq
+        peer.tx_seq = (peer.tx_seq + 1) & 0xFF
         if self.signing.active:   # signed frames are MAVLink 2 only, whatever the peer spoke
             self.signing.before_pack()
             return msg.pack(self.packer)
-        return msg.pack(self.packer, force_mavlink1=mavlink1)
+        return msg.pack(self.packer, force_mavlink1=peer.mavlink1)
 
-    def send(self, msg, peer: Peer) -> None:
-        """Send one message to one peer (MAVLink 1 framing for a MAVLink 1 peer)."""
-        data = self._pack(msg, peer.mavlink1)
+    def _emit(self, msg, peer: Peer) -> None:
+        data = self._pack(msg, peer)
         peer.link.send(peer, data)
         self.counters["tx"] += 1
         for tap in self.taps:
             tap("out", peer, msg, data, self._now)
 
+    def send(self, msg, peer: Peer) -> None:
+        """Send one message to one peer (MAVLink 1 framing for a MAVLink 1 peer)."""
+        for listener in self.sent_listeners:
+            listener(msg)
+        self._emit(msg, peer)
+
     def broadcast(self, msg) -> None:
-        """Send one message to every peer of every link (packed once per framing)."""
-        packed: dict[bool, bytes] = {}
+        """Send one message to every peer of every link (framed per peer: each has its own sequence)."""
+        for listener in self.sent_listeners:
+            listener(msg)
         for link in self.links:
-            for peer in link.peers.values():
-                data = packed.get(peer.mavlink1)
-                if data is None:
-                    data = packed[peer.mavlink1] = self._pack(msg, peer.mavlink1)
-                link.send(peer, data)
-                self.counters["tx"] += 1
-        if self.taps:
-            data = packed.get(False) or packed.get(True) or self._pack(msg, False)
-            for tap in self.taps:
-                tap("out", None, msg, data, self._now)
+            for peer in list(link.peers.values()):
+                self._emit(msg, peer)
 
     def statustext(self, severity: int, text: str, throttle_key: str | None = None) -> None:
         """Broadcast a STATUSTEXT (split into 50-byte chunks with an id, MAVLink 2 style, when longer)."""
@@ -243,6 +260,8 @@ class MavlinkBridge:
                 self._watch_gcs(now)
         self.flavour.pump(now)
         self.params.pump()
+        if self.paced:
+            self.paced.pump(now, self.send, alive=lambda peer: peer.link.peers.get(peer.address) is peer)
         if self.sim.tick % PREARM_CHECK_TICKS == 0:
             armable = not self.vehicle.fc.prearm_failures()
             if armable != self._armable:      # tell clients at once, not at the next SYS_STATUS
@@ -367,6 +386,10 @@ class MavlinkBridge:
                 self.send(mav.MAVLink_timesync_message(self.now_us() * 1000, msg.ts1), peer)
         elif t == "SETUP_SIGNING":
             self._setup_signing(msg)
+        elif t == "FILE_TRANSFER_PROTOCOL":
+            self._file_transfer(msg, peer)
+        elif t in ("LOG_REQUEST_LIST", "LOG_REQUEST_DATA", "LOG_REQUEST_END", "LOG_ERASE"):
+            self._log_request(msg, peer)
         else:
             self.counters["unknown"] += 1
 
@@ -385,6 +408,51 @@ class MavlinkBridge:
                                                   msg.mission_type), peer)
         if not result.ok:
             self.statustext(mav.MAV_SEVERITY_WARNING, f"Fly-to refused: {result.reason}", throttle_key="fly-to")
+
+    # --- files: MAVLink FTP and the log protocol -----------------------------------------------------------
+    def _packed_params(self) -> list[PackedParam]:
+        """Every served parameter for ``@PARAM/param.pck``: its PARAM_VALUE type (``params.wire_type``),
+        value and default."""
+        served = self.params
+        defaults = served.registry.defaults()
+        out = []
+        for index in range(served.count()):
+            name = served.name_at(index)
+            spec = served.spec(name)
+            out.append(PackedParam(name, wire_type(spec), served.value(name), defaults.get(name, spec.default)))
+        return out
+
+    def _file_transfer(self, msg, peer: Peer) -> None:
+        """FILE_TRANSFER_PROTOCOL: the FTP server's replies to the sender, a burst paced after them."""
+        src = (msg.get_srcSystem(), msg.get_srcComponent())
+        client = (peer, *src)
+        response = self.ftp.handle(msg.payload, client)
+        session, opcode = msg.payload[2], msg.payload[3]
+        if opcode in (Op.TERMINATE_SESSION, Op.RESET_SESSIONS, Op.OPEN_FILE_RO):
+            for key in [k for k in self.paced.running() if k[:2] == ("ftp", client)
+                        and (opcode == Op.RESET_SESSIONS or k[2] == session)]:
+                self.paced.cancel(key)
+        for payload in response.replies:
+            self.send(self._ftp_message(payload, src), peer)
+        if response.burst is not None:
+            self.paced.start(("ftp", client, session), peer,
+                             (self._ftp_message(p, src) for p in response.burst))
+        if response.notice:
+            self.statustext(mav.MAV_SEVERITY_WARNING, response.notice, throttle_key="ftp")
+
+    @staticmethod
+    def _ftp_message(payload: bytes, src: tuple[int, int]):
+        return mav.MAVLink_file_transfer_protocol_message(0, src[0], src[1], list(payload))
+
+    def _log_request(self, msg, peer: Peer) -> None:
+        """LOG_*: the log server's answer, its listing or data paced."""
+        reply = self.log_server.handle(msg, (peer, msg.get_srcSystem(), msg.get_srcComponent()))
+        if reply.stream is not None:
+            self.paced.start(("log",), peer, reply.stream)
+        elif not self.log_server.busy:
+            self.paced.cancel(("log",))
+        if reply.notice:
+            self.statustext(mav.MAV_SEVERITY_WARNING, reply.notice, throttle_key="log")
 
     def _setup_signing(self, msg) -> None:
         """SETUP_SIGNING: set, change or (all-zero key and timestamp) clear the key, as ArduPilot: refused
@@ -426,6 +494,7 @@ class MavlinkBridge:
         fc.gcs_link_lost = lost
 
     def close(self) -> None:
-        """Close every link."""
+        """Close every link and every file the FTP server has open."""
+        self.ftp.close()
         for link in self.links:
             link.close()

@@ -286,7 +286,8 @@ class Dialect:
                 | mav.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY | mav.MAV_PROTOCOL_CAPABILITY_MAVLINK2
                 | mav.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
                 | mav.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
-                | mav.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET | self.param_encoding_bit)
+                | mav.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET | mav.MAV_PROTOCOL_CAPABILITY_FTP
+                | self.param_encoding_bit)
 
 
 ARDUPILOT = Dialect(

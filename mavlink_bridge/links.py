@@ -80,6 +80,7 @@ class Peer:
     learned: float = float("-inf")     # wall time it was first heard
     parser: object | None = None       # per-peer MAVLink parser state (the bridge's)
     gcs: bool = False                  # it has sent a ground station's HEARTBEAT (the bridge sets it)
+    tx_seq: int = 0                    # MAVLink sequence number of the next frame sent to it (mod 256)
     stats: dict[str, int] = field(default_factory=lambda: {"rx": 0, "tx": 0, "bad": 0})
 
     def __hash__(self) -> int:

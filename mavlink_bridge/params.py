@@ -58,6 +58,12 @@ def decode_value(param_value: float, param_type: int, bytewise: bool) -> float |
     return param_value
 
 
+def wire_type(spec: ParamSpec) -> int:
+    """The MAV_PARAM_TYPE a parameter travels as: PARAM_VALUE.param_type, and its type in ``@PARAM/param.pck``
+    (``mavlink_bridge.ftp``), so the two never disagree."""
+    return mav.MAV_PARAM_TYPE_INT32 if spec.type is ParamType.INT else mav.MAV_PARAM_TYPE_REAL32
+
+
 @dataclass(frozen=True, slots=True)
 class ParamAlias:
     """Another autopilot's name for a registry parameter, in that autopilot's units and type.
@@ -152,7 +158,7 @@ class ParamServer:
         """PARAM_VALUE for ``name``, in the dialect's encoding."""
         reg = self.registry
         spec = self.spec(name)
-        ptype = mav.MAV_PARAM_TYPE_INT32 if spec.type is ParamType.INT else mav.MAV_PARAM_TYPE_REAL32
+        ptype = wire_type(spec)
         alias = self._alias_index.get(name)
         index = reg.index(name) if alias is None else len(reg) + alias
         value = encode_value(self.value(name), spec, self.bridge.dialect.bytewise_params)

@@ -51,6 +51,7 @@ class RunOptions:
     no_log: bool = False
     signing_key: bytes | None = None           # MAVLink 2 signing key (vfc run); never written to the log
     flavour: str = "ardupilot"                 # MAVLink dialect (vfc run): "ardupilot" or "px4"
+    allow_log_erase: bool = False              # LOG_ERASE and FTP RemoveFile may delete logs (vfc run)
 
 
 def build_simulation(opts: RunOptions, home_override: tuple[float, float, float] | None = None) -> Simulation:
@@ -104,14 +105,23 @@ def start_log(sim: Simulation, opts: RunOptions, sysid: int, bridge=None):
     if bridge is not None:
         links = bridge.links
 
-        def tap(direction, peer, msg, data, now) -> None:
-            if peer is None:
-                logger.mavlink(direction, 255, "*", msg, data, now)
-            else:
-                logger.mavlink(direction, links.index(peer.link), "{}:{}".format(*peer.address), msg, data, now)
+        def tap(direction, peer, msg, data, now) -> None:   # every datagram, as sent (its own sequence number)
+            logger.mavlink(direction, links.index(peer.link), "{}:{}".format(*peer.address), msg, data, now)
         bridge.taps.append(tap)
         bridge.link_listeners.append(logger.link_state)
     return logger
+
+
+def served_logs(opts: RunOptions, current: Callable[[], object]):
+    """The log directory MAVLink FTP and the log protocol serve (``mavlink_bridge.logfiles``): the run's
+    --log-dir (default vfc-logs/), read-only unless --allow-log-erase, never the log ``current()`` writes."""
+    from logs.writer import DEFAULT_LOG_DIR
+    from mavlink_bridge.logfiles import LogDirectory
+
+    def writing() -> Path | None:
+        logger = current()
+        return None if logger is None else logger.path
+    return LogDirectory(Path(opts.log_dir or DEFAULT_LOG_DIR), allow_erase=opts.allow_log_erase, writing=writing)
 
 
 class Pacer:
@@ -327,10 +337,11 @@ def run_vehicle(opts: RunOptions, out=sys.stdout) -> int:
     sysid = opts.sysid if opts.sysid is not None else opts.instance + 1
     opts.extra_params.setdefault("SYSID_THISMAV", sysid)
     sim = build_simulation(opts)
+    logger = {"now": None}
     bridge = MavlinkBridge(sim, specs, dialect=dialect, sysid=sysid, instance=opts.instance,
-                           signing_key=opts.signing_key)
+                           signing_key=opts.signing_key, log_files=served_logs(opts, lambda: logger["now"]))
     sim.observers.append(lambda _s: bridge.pump())
-    logger = {"now": start_log(sim, opts, sysid, bridge)}
+    logger["now"] = start_log(sim, opts, sysid, bridge)
     pacer = Pacer(opts.speedup)
     end = opts.duration
     tty = out.isatty()

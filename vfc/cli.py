@@ -151,7 +151,8 @@ def _options(args: argparse.Namespace):
                       sysid=getattr(args, "sysid", None), instance=getattr(args, "instance", 0),
                       mavlink=list(getattr(args, "mavlink", [])), log_dir=args.log_dir, no_log=args.no_log,
                       signing_key=getattr(args, "signing_key", None),
-                      flavour=getattr(args, "flavour", "ardupilot"))
+                      flavour=getattr(args, "flavour", "ardupilot"),
+                      allow_log_erase=getattr(args, "allow_log_erase", False))
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -328,6 +329,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "or, as PX4 SITL, the API port only, by N up to 14549 (px4)")
     p.add_argument("--sysid", type=_int_range("--sysid", 1, 255), default=None, help="MAVLink system id")
     _add_signing_options(p)
+    p.add_argument("--allow-log-erase", action="store_true",
+                   help="let ground stations delete logs of the log directory (LOG_ERASE, MAVLink FTP remove); "
+                        "without it the logs are served read-only and nothing is ever deleted")
     p.set_defaults(func=_cmd_run)
     p = sub.add_parser("fly", help="fly a mission file headless: arm, fly, land")
     p.add_argument("mission", help="QGroundControl .plan or QGC WPL 110 file")

@@ -155,8 +155,7 @@ class Px4Vehicle:
         self.wall = 0.0
         self.bridge = MavlinkBridge(self.sim, [], dialect=PX4, clock=lambda: self.wall)
         self.sent: list[tuple[float, object]] = []
-        self.bridge.taps.append(lambda d, peer, msg, data, now: self.sent.append((self.sim.time, msg))
-                                if d == "out" else None)
+        self.bridge.sent_listeners.append(lambda msg: self.sent.append((self.sim.time, msg)))
         self.sim.observers.append(self._tick)
         self.fc = self.sim.fc
         self.flavour = self.bridge.flavour
