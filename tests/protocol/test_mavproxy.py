@@ -216,9 +216,8 @@ def test_mavproxy_flies_guided_takeoff_mission_and_rtl(launch_vehicle, mavproxy,
     assert distance_m(home[0], home[1], touchdown[0], touchdown[1]) < HOME_TOL, f"landed at {touchdown}"
     assert touchdown[2] < 0.5, f"relative altitude after landing {touchdown[2]:.2f} m"
 
-    # MAVProxy asks for the parameters by MAVFTP first, which the vehicle does not serve (nor advertise);
-    # after its FTP retries (about 12 s) it falls back to PARAM_REQUEST_LIST.
-    params = int(mp.expect(r"Received (\d+) parameters", 30.0).group(1))
+    # MAVProxy asks for the parameters by MAVFTP (@PARAM/param.pck), which the vehicle serves.
+    params = int(mp.expect(r"Received (\d+) parameters \(ftp\)", 30.0).group(1))
     output = mp.after(0)
     assert params == len(ParamRegistry(parameter_specs())), "MAVProxy did not receive every parameter"
     assert not [line for line in output if "fence breach" in line], "MAVProxy reported a fence breach"
