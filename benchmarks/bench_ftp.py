@@ -3,7 +3,7 @@ FTP BurstReadFile and by LOG_REQUEST_DATA (MB/s), and MAVProxy's own parameter l
 
     .venv/bin/python benchmarks/bench_ftp.py [--repeats 5] [--no-write]
 
-Setup: one `vfc run --speedup max --duration 120` writes a finished MCAP log into a fresh log directory;
+Setup: one `vfc run --speedup max --duration 60` writes a finished MCAP log into a fresh log directory;
 a second `vfc run --speedup 1` with that --log-dir serves it. A plain pymavlink client (MAVLink 2, in this
 process) downloads over 127.0.0.1; each transfer is checked byte for byte against the file on disk (gaps
 are re-read, as the real clients do, and counted). Reference in the same run: the vehicle's own
@@ -50,8 +50,8 @@ def free_port() -> int:
 
 
 def make_log(directory: Path) -> Path:
-    """A finished log of 120 s of simulated flight time (on the ground)."""
-    subprocess.run([str(BIN / "vfc"), "run", "--speedup", "max", "--duration", "120", "--log-dir",
+    """A finished log of 60 s of simulated flight time (on the ground)."""
+    subprocess.run([str(BIN / "vfc"), "run", "--speedup", "max", "--duration", "60", "--log-dir",
                     str(directory), "--mavlink", f"udpout:127.0.0.1:{free_port()}"], check=True,
                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, timeout=600)
     (log,) = directory.glob("*.mcap")
@@ -143,19 +143,24 @@ class Ftp:
 
 
 def log_data(v: Vehicle, size: int) -> tuple[bytes, int]:
-    """LOG_REQUEST_DATA(1, 0, all), gaps re-requested (as MAVProxy); the bytes and the re-requests."""
+    """LOG_REQUEST_DATA(1, 0, all), then each missing range asked for again (as MAVProxy); the bytes and the
+    number of re-requests."""
     v.conn.mav.log_request_data_send(1, 1, 1, 0, 0xFFFFFFFF)
     got: dict[int, bytes] = {}
-    rerequests = 0
-    while sum(len(b) for b in got.values()) < size:
-        m = v.recv("LOG_DATA", 1.0)
+    rerequests = total = 0
+    while total < size:
+        m = v.recv("LOG_DATA", 0.5)
         if m is None:
-            missing = next(o for o in range(0, size, 90) if o not in got)
-            v.conn.mav.log_request_data_send(1, 1, 1, missing, 0xFFFFFFFF)
+            if rerequests > 1000:
+                raise TimeoutError("LOG_DATA: too many re-requests")
+            start = next(o for o in range(0, size, 90) if o not in got)
+            end = next((o for o in range(start, size, 90) if o in got), size)
+            v.conn.mav.log_request_data_send(1, 1, 1, start, end - start)
             rerequests += 1
             continue
-        if m.count:
+        if m.count and m.ofs not in got:
             got[m.ofs] = bytes(m.data[:m.count])
+            total += m.count
     v.conn.mav.log_request_end_send(1, 1)
     return b"".join(got[o] for o in sorted(got)), rerequests
 
@@ -258,7 +263,7 @@ def main() -> int:
                     "0.9 s quoted in issue 16; 69 FTP messages in 0.455 s (peer-ardupilot.md) |")
     text = "\n".join([
         "Command: `.venv/bin/python benchmarks/bench_ftp.py` (a fresh `vfc run --speedup 1` serving one "
-        "finished 120 s log; plain pymavlink over 127.0.0.1, every download compared byte for byte with the "
+        "finished 60 s log; plain pymavlink over 127.0.0.1, every download compared byte for byte with the "
         f"file; medians of {args.repeats}).", "",
         *machine_lines(), "",
         "| what | vfc (median) | reference in the same run | ArduPilot SITL (research/peer-ardupilot.md) |",
