@@ -268,7 +268,14 @@ def main() -> int:
         *machine_lines(), "",
         "| what | vfc (median) | reference in the same run | ArduPilot SITL (research/peer-ardupilot.md) |",
         "|---|---:|---|---|",
-        *rows,
+        *rows, "",
+        "The vehicle's part of a parameter load is the first row (open to EOF); the rest of MAVProxy's figure "
+        "is MAVProxy's own time between detecting the vehicle and asking. ArduPilot's figures are for 1354 "
+        "parameters; the FTP burst and LOG_DATA rates are the pacing limit (mavlink_bridge/pacing.py), "
+        "chosen for MAVProxy's Python loop on this 2-core machine: over a console session with one `log "
+        "download` and one `ftp get` of a 185 kB log, MAVProxy's `link` counted 26 % of the frames lost at "
+        "8000 frames/s, 12 % at 3000 and 5.7 % at 1500 (tried by hand; both files still arrived whole, "
+        "MAVProxy re-asks for gaps); plain pymavlink loses none at 1500.",
     ])
     print(text)
     if not args.no_write:
