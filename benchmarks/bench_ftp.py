@@ -20,7 +20,6 @@ import contextlib
 import os
 import re
 import signal
-import socket
 import statistics
 import struct
 import subprocess
@@ -32,6 +31,7 @@ from pathlib import Path
 
 os.environ["MAVLINK20"] = "1"
 
+from bench_mavlink import free_port
 from pymavlink import mavutil
 from report import machine_lines, write_section
 
@@ -41,12 +41,6 @@ sys.path.insert(0, str(ROOT))
 from mavlink_bridge.pacing import DEFAULT_RATE  # noqa: E402
 
 HDR = struct.Struct("<HBBBBBxI")
-
-
-def free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def make_log(directory: Path) -> Path:

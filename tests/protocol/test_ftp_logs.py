@@ -20,6 +20,7 @@ The vehicle whose logs are served is the second of two runs sharing one log dire
 
 from __future__ import annotations
 
+import itertools
 import re
 import struct
 import time
@@ -200,12 +201,19 @@ def parse_param_file(data: bytes) -> dict[str, tuple[int, float]]:
 
 def test_qgroundcontrol_parameters_ready_under_one_second(launch_vehicle, mavlink_client):
     """QGroundControl's FTP parameter load (see the module docstring), timed from the OpenFileRO to the
-    parsed file: under 1 s, every served parameter, each with the type and value PARAM_VALUE reports."""
+    parsed file: under 1 s, every served parameter, each with the type and value PARAM_VALUE reports. The
+    AUTOPILOT_VERSION QGroundControl asks for first advertises FTP (MAV_PROTOCOL_CAPABILITY_FTP), as
+    ArduPilot's does when it serves FTP (research/peer-ardupilot.md: capabilities 64495)."""
     vehicle = launch_vehicle.start(links=1, speedup=1)
     client = mavlink_client(vehicle.port)
     deadline = time.monotonic() + 30
     while client.last("HEARTBEAT", vehicle.sysid) is None and time.monotonic() < deadline:
         time.sleep(0.02)
+    mav = client.mavlink
+    ack = client.command_long(vehicle.sysid, mav.MAV_CMD_REQUEST_MESSAGE, mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
+    assert ack is not None and ack.result == mav.MAV_RESULT_ACCEPTED, ack
+    version = client.last("AUTOPILOT_VERSION", vehicle.sysid)
+    assert version is not None and version.capabilities & mav.MAV_PROTOCOL_CAPABILITY_FTP
     ftp = QgcFtp(client, vehicle.sysid)
     start = time.monotonic()
     data = ftp.download("@PARAM/param.pck")
@@ -240,7 +248,7 @@ def test_packet_loss_is_zero_and_links_count_their_own_sequence(launch_vehicle, 
     for client in (first, second):
         frames = client.messages(sysid=vehicle.sysid)
         seqs = [m.get_seq() for m in frames]
-        steps = {(b - a) % 256 for a, b in zip(seqs, seqs[1:])}
+        steps = {(b - a) % 256 for a, b in itertools.pairwise(seqs)}
         assert steps == {1}, steps
         assert client.conn.packet_loss() == 0.0
     assert len(first.messages("PARAM_VALUE")) >= N_PARAMS and not second.messages("PARAM_VALUE")

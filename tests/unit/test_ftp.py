@@ -84,7 +84,7 @@ def test_param_pck_with_defaults_start_and_count():
 
 @pytest.mark.parametrize("query", ["start=x", "bogus=1", "withdefaults=2", "count=70000", "start=-1"])
 def test_param_pck_bad_query_is_an_error(query):
-    with pytest.raises(ValueError, match="param.pck option"):
+    with pytest.raises(ValueError, match=r"param\.pck option"):
         parse_query(query)
 
 
