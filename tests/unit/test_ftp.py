@@ -14,6 +14,8 @@ import struct
 from pathlib import Path
 
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from mavlink_bridge.ftp import DATA_LEN, Err, FtpServer, Op, Packet, ardupilot_crc32
@@ -283,3 +285,22 @@ def test_no_hostile_path_reads_anything(hostile_root):
     assert all(s.source is None for s in server.sessions.values())
     assert sorted(p.name for p in hostile_root.iterdir()) == before
     assert (hostile_root.parent / "secret.mcap").read_bytes() == OUTSIDE
+
+
+@settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(payload=st.binary(max_size=251), opcode=st.integers(0, 255), size=st.integers(0, 255))
+def test_any_payload_gets_at_most_one_reply_and_never_the_outside(hostile_root, payload, opcode, size):
+    """Random payloads (random opcode, size and bytes after a valid header start): the server never raises,
+    answers with at most one reply (or a burst of a session's open file), never opens anything but a
+    served log or param.pck, and never returns the outside file's bytes."""
+    server = FtpServer(LogDirectory(hostile_root), lambda: PARAMS)
+    raw = bytearray(payload.ljust(12, b"\0"))
+    raw[3], raw[4] = opcode, size
+    response = server.handle(bytes(raw), CLIENT)
+    assert len(response.replies) <= 1
+    frames = list(response.burst or []) + response.replies
+    assert not any(OUTSIDE in f for f in frames)
+    for session in server.sessions.values():
+        source = session.source
+        assert source is None or not hasattr(source, "handle") or \
+            Path(os.readlink(f"/proc/self/fd/{source.handle.fileno()}")).parent == hostile_root
