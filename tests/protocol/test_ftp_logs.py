@@ -64,7 +64,7 @@ def test_mavproxy_default_settings_params_link_ftp_and_logs(launch_vehicle, mavp
     byte; ``log list`` numbers it 1 of 1; ``log erase`` is refused with a STATUSTEXT and deletes nothing."""
     log = finished_log(launch_vehicle, tmp_path)
     content = log.read_bytes()
-    vehicle = launch_vehicle.start(links=2, speedup=10)
+    vehicle = launch_vehicle.start(links=2, speedup=5)   # 30 simulated seconds in 6 s of wall time
     observer = mavlink_client(vehicle.ports[1], heartbeat=False)
     mp = mavproxy(f"udpin:127.0.0.1:{vehicle.ports[0]}")
     mp.expect(r"Detected vehicle 1:1", 30.0)
