@@ -9,8 +9,11 @@ transfer under the same key replaces the old one (a client that asks again wants
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Callable, Hashable, Iterator
 from dataclasses import dataclass
+
+log = logging.getLogger("vfc.mavlink")
 
 DEFAULT_RATE = 1500.0    # frames per second of wall time per peer (benchmarks/bench_ftp.py measures it)
 DEFAULT_BURST = 48       # frames at most in one round per peer
@@ -61,7 +64,11 @@ class PacedStreams:
             bucket.tokens = min(float(self.burst), bucket.tokens + (now - bucket.stamp) * self.rate)
             bucket.stamp = now
             while bucket.tokens >= 1.0:
-                msg = next(frames, None)
+                try:
+                    msg = next(frames, None)
+                except (OSError, ValueError) as err:   # a file that went bad mid-transfer: drop it, fly on
+                    log.error("transfer %s stopped: %s", key, err)
+                    msg = None
                 if msg is None:
                     self._streams.pop(key, None)
                     break

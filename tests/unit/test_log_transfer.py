@@ -102,3 +102,23 @@ def test_a_second_client_is_told_a_download_runs(logdir):
     assert server.handle(mav.MAVLink_log_request_data_message(1, 1, 1, 90, 90), CLIENT).stream is None
     server.handle(mav.MAVLink_log_request_end_message(1, 1), CLIENT)
     assert list(stream) == [] and not server.busy
+
+
+def test_a_transfer_whose_file_fails_is_dropped_not_raised():
+    """PacedStreams: a transfer whose iterator raises OSError mid-way (the disk went away) ends; the bridge
+    round goes on and other transfers keep their pace (at most ``burst`` frames at once)."""
+    from mavlink_bridge.pacing import PacedStreams
+
+    def failing():
+        yield "first"
+        raise OSError(5, "Input/output error")
+
+    sent: list[tuple[object, object]] = []
+    paced = PacedStreams(rate=1000.0, burst=10)
+    paced.start("bad", "peer-a", failing())
+    paced.start("good", "peer-b", iter(range(100)))
+    paced.pump(0.0, lambda msg, peer: sent.append((peer, msg)))
+    assert [m for p, m in sent if p == "peer-a"] == ["first"] and paced.running() == ["good"]
+    assert len([m for p, m in sent if p == "peer-b"]) == 10
+    paced.pump(0.005, lambda msg, peer: sent.append((peer, msg)))   # 5 ms at 1000/s: 5 more
+    assert len([m for p, m in sent if p == "peer-b"]) == 15
