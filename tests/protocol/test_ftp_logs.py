@@ -282,3 +282,41 @@ def test_hostile_ftp_paths_over_udp_get_naks_and_a_statustext(launch_vehicle, ma
     assert not any(b"outside" in bytes(m.payload) for m in replies)
     texts = [m.text for m in client.messages("STATUSTEXT", vehicle.sysid, since)]
     assert any(t.startswith("FTP: refused") for t in texts), texts
+
+
+def test_two_ground_stations_on_one_udpin_link_each_see_a_gap_free_sequence(launch_vehicle, protocol_kit):
+    """Two pymavlink ground stations send to one ``udpin`` link; the first downloads every parameter (frames
+    only it receives). Each sees its own sequence advance by one per frame with packet_loss() 0: each peer
+    is its own channel, so replies to one never show as loss to the other."""
+    import os
+
+    os.environ["MAVLINK20"] = "1"
+    from pymavlink import mavutil
+
+    port = protocol_kit.free_udp_port()
+    vehicle = launch_vehicle.start(mavlink=[f"udpin:127.0.0.1:{port}"], speedup=10)
+    stations = [mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=255 - n,
+                                           source_component=190, dialect="ardupilotmega") for n in range(2)]
+    try:
+        frames: list[list] = [[], []]
+        asked = False
+        deadline = time.monotonic() + 60
+        while min(len(f) for f in frames) < 600 and time.monotonic() < deadline:
+            for n, conn in enumerate(stations):
+                conn.mav.heartbeat_send(6, 8, 0, 0, 0)   # a udpout client is heard by what it sends
+                while (m := conn.recv_msg()) is not None:
+                    if m.get_type() != "BAD_DATA" and m.get_srcSystem() == vehicle.sysid:
+                        frames[n].append(m)
+            if frames[0] and not asked:
+                stations[0].mav.param_request_list_send(vehicle.sysid, 1)
+                asked = True
+            time.sleep(0.01)
+        for n, conn in enumerate(stations):
+            seqs = [m.get_seq() for m in frames[n]]
+            assert len(seqs) >= 600 and {(b - a) % 256 for a, b in itertools.pairwise(seqs)} == {1}, n
+            assert conn.packet_loss() == 0.0, n
+        assert sum(m.get_type() == "PARAM_VALUE" for m in frames[0]) >= N_PARAMS
+        assert not any(m.get_type() == "PARAM_VALUE" for m in frames[1])
+    finally:
+        for conn in stations:
+            conn.close()
