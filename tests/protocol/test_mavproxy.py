@@ -6,7 +6,7 @@ first HEARTBEAT (so ``mode guided`` would use the Plane mode table), and ``--dae
 do not read stdin, so the plain interactive console is used; its module child processes outlive ``exit``,
 so it runs in its own process group and the group is ended.
 
-The vehicle runs at ``--speedup 10`` with two links: MAVProxy listens on the first
+The vehicle runs at ``--speedup 5`` with two links: MAVProxy listens on the first
 (``--master=udpin:127.0.0.1:PORT``, as it listens on 14550 by default); a pymavlink observer on the
 second records where the vehicle really flew, so the test checks both what MAVProxy printed and what
 the vehicle did.
@@ -34,7 +34,7 @@ from vfc.sitl import parameter_specs
 
 MISSION = Path(__file__).resolve().parents[1] / "data" / "missions" / "mavproxy_square.waypoints"
 MAVPROXY = Path(sys.executable).with_name("mavproxy.py")
-SPEEDUP = 10
+SPEEDUP = 5
 TAKEOFF_ALT = 10.0        # m, the `takeoff` command and the mission's altitude
 ALT_TOL = 1.0             # m, altitude reached after takeoff
 WP_TOL = 3.0              # m, closest approach of the observed track to each mission waypoint
@@ -163,6 +163,9 @@ def test_mavproxy_flies_guided_takeoff_mission_and_rtl(launch_vehicle, mavproxy,
     timeout = 20.0   # s of wall time for any one step (each takes well under 10 s here)
 
     mp.expect(r"Detected vehicle 1:1", timeout)
+    # MAVProxy loads the parameters by MAVFTP (@PARAM/param.pck) at once; its own handling of them (parsing,
+    # parameter help) stalls its loop long enough to drop datagrams, so fly after it, as a user would.
+    params = int(mp.expect(r"Received (\d+) parameters \(ftp\)", timeout).group(1))
     start = mp.mark()
 
     # Each mode change: the COMMAND_ACK, the vehicle's STATUSTEXT, and MAVProxy's prompt, which it sets from
@@ -216,8 +219,6 @@ def test_mavproxy_flies_guided_takeoff_mission_and_rtl(launch_vehicle, mavproxy,
     assert distance_m(home[0], home[1], touchdown[0], touchdown[1]) < HOME_TOL, f"landed at {touchdown}"
     assert touchdown[2] < 0.5, f"relative altitude after landing {touchdown[2]:.2f} m"
 
-    # MAVProxy asks for the parameters by MAVFTP (@PARAM/param.pck), which the vehicle serves.
-    params = int(mp.expect(r"Received (\d+) parameters \(ftp\)", 30.0).group(1))
     output = mp.after(0)
     assert params == len(ParamRegistry(parameter_specs())), "MAVProxy did not receive every parameter"
     assert not [line for line in output if "fence breach" in line], "MAVProxy reported a fence breach"
