@@ -92,6 +92,21 @@ class BatteryConfig:
         return self.cells * self.cell_curve[-1]
 
 
+def cell_energy_wh_per_ah(curve: Sequence[float], soc: float) -> float:
+    """Energy one cell holds at state of charge ``soc`` per amp-hour of capacity [Wh/Ah]: the integral of
+    its resting voltage from empty to ``soc`` (exact for the piecewise-linear table)."""
+    soc = min(max(soc, 0.0), 1.0)
+    step = 1.0 / (len(curve) - 1)
+    total = 0.0
+    for i in range(len(curve) - 1):
+        lo = i * step
+        if soc <= lo:
+            break
+        hi = min(soc, lo + step)
+        total += (hi - lo) * (cell_voltage(curve, lo) + cell_voltage(curve, hi)) / 2.0
+    return total
+
+
 def cell_voltage(curve: Sequence[float], soc: float) -> float:
     """Resting voltage of one cell [V] at state of charge ``soc`` (clamped to [0, 1]), linear in the table."""
     x = min(max(soc, 0.0), 1.0) * (len(curve) - 1)
@@ -212,6 +227,13 @@ class Battery:
     def voltage(self) -> float:
         """Terminal voltage under the last step's current [V]: V = Voc(SoC) - I R."""
         return self.open_circuit_voltage - self._current * self.resistance
+
+    @property
+    def stored_energy_wh(self) -> float:
+        """Energy left in the cells [Wh]: the resting voltage integrated over the charge left. What the pack
+        has delivered since is the fall of this figure (the terminals get that less the I^2 R loss)."""
+        c = self.config
+        return c.cells * self._capacity() / 1000.0 * cell_energy_wh_per_ah(c.cell_curve, self.state_of_charge)
 
     @property
     def cell_voltage(self) -> float:

@@ -165,9 +165,22 @@ def status_line(sim: Simulation, rtf: float) -> str:
             f"speed {speed:4.1f} m/s  item {item:7s} x{rtf:6.1f}")
 
 
+NAV_COMMANDS_END = 100   # MAV_CMD ids below this are NAV commands (MAV_CMD_NAV_LAST = 95)
+ENDINGS = ("mission_complete", "failsafe", "crash", "timeout", "pilot")   # FlightSummary.ended_by
+
+
 @dataclass
 class FlightSummary:
-    """What ``vfc fly`` reports."""
+    """What ``vfc fly`` reports.
+
+    ``completed`` is true only when the mission was flown to its end and the vehicle landed where the
+    mission ends: the last item verified ("Mission complete"), the vehicle disarmed on the ground, no crash
+    and no failsafe that took over. ``ended_by`` (one of ``ENDINGS``) and ``ended_detail`` say what ended the
+    flight; ``failsafes`` lists every failsafe raised, as "name@t" (simulated seconds). Energy is the pack's
+    stored energy (resting voltage integrated over the charge): ``energy_used_wh`` is what the cells gave
+    from arming to the end (the motors got that less the internal-resistance loss), ``energy_remaining_wh``
+    what is left in them.
+    """
 
     items_total: int
     items_reached: list[int]
@@ -180,10 +193,101 @@ class FlightSummary:
     completed: bool
     sim_time_s: float
     wall_time_s: float
+    ended_by: str = "timeout"
+    ended_detail: str = ""
+    failsafes: list[str] = field(default_factory=list)
+    energy_used_wh: float = 0.0
+    energy_remaining_wh: float = 0.0
 
     def as_dict(self) -> dict[str, object]:
         """JSON-ready form."""
         return dict(self.__dict__)
+
+
+@dataclass
+class _FailsafeTaken:
+    name: str
+    time: float
+    item: int          # 1-based, as the progress line counts
+    mode: str | None   # the mode it switched to; None = it only announced
+
+
+@dataclass
+class FlightOutcome:
+    """Watches a ``vfc fly`` flight tick by tick: which failsafes were raised (and whether they took over
+    the vehicle), whether the mission completed, and any mode change nobody in the mission asked for."""
+
+    failsafes: list[_FailsafeTaken] = field(default_factory=list)
+    mission_complete_at: float | None = None
+    pilot_change: tuple[float, str, int] | None = None   # time, mode, item
+    _seen: set[str] = field(default_factory=set)
+    _mode: Mode | None = None
+
+    def on_event(self, ev) -> None:
+        """A flight-controller listener: notes "Mission complete"."""
+        if ev.kind == "mission_complete" and self.mission_complete_at is None:
+            self.mission_complete_at = ev.time
+
+    def observe(self, sim: Simulation) -> None:
+        """After each step: new failsafes and mode changes."""
+        fc = sim.fc
+        item = fc.mission_runner.current + 1
+        new = [name for name in sorted(fc.failsafes) if name not in self._seen]
+        changed = self._mode is not None and fc.mode is not self._mode
+        for name in new:
+            self._seen.add(name)
+            self.failsafes.append(_FailsafeTaken(name, sim.time, item, fc.mode.value if changed else None))
+        if changed and not new and self.pilot_change is None and not any(
+                f.mode is not None for f in self.failsafes) and fc.mode is not Mode.AUTO:
+            self.pilot_change = (sim.time, fc.mode.value, item)
+        self._seen &= set(fc.failsafes) | {"crash"}   # a failsafe raised again counts again
+        self._mode = fc.mode
+
+    def took_over(self) -> list[_FailsafeTaken]:
+        """The failsafes that changed the flight mode."""
+        return [f for f in self.failsafes if f.mode is not None and f.name != "crash"]
+
+
+def _failsafe_words(f: _FailsafeTaken) -> str:
+    what = f"{f.name.replace('_', ' ')} failsafe"
+    how = f" ({f.mode})" if f.mode else " (announced only)"
+    return f"{what}{how} at item {f.item}, t {f.time:.1f} s"
+
+
+def _ending(sim: Simulation, mission: Mission, outcome: FlightOutcome, timed_out: bool,
+            landing_error: float | None) -> tuple[bool, str, str]:
+    """(completed, ended_by, ended_detail) of a finished ``vfc fly``."""
+    fc = sim.fc
+    items = len(mission.items)
+    item = fc.mission_runner.current + 1
+    taken = outcome.took_over()
+    on_ground = sim.quad.on_ground and not fc.armed
+    if sim.quad.crashed or fc.crashed:
+        why = "; ".join(_failsafe_words(f) for f in taken)
+        return False, "crash", (f"crashed at item {item} of {items}, t {sim.time:.1f} s"
+                                + (f", after {why}" if why else ""))
+    if taken:
+        detail = "; ".join(_failsafe_words(f) for f in taken)
+        where = "landed and disarmed" if on_ground else "still in the air"
+        return False, "failsafe", f"{detail}; {where} at t {sim.time:.1f} s"
+    if outcome.pilot_change is not None:
+        t, mode, at = outcome.pilot_change
+        return False, "pilot", f"mode changed to {mode} at item {at} of {items}, t {t:.1f} s"
+    if timed_out and fc.armed:
+        return False, "timeout", (f"time limit reached at item {item} of {items}, t {sim.time:.1f} s, "
+                                  "still armed")
+    runner = fc.mission_runner
+    last_nav = max((k for k, it in enumerate(mission.items) if it.command < NAV_COMMANDS_END), default=-1)
+    # The final LAND or RTL item disarms on touchdown before it can verify, so "flown to its end" is: the
+    # executor said "Mission complete", or the mission's own landing at its last NAV item ended it in AUTO.
+    at_end = outcome.mission_complete_at is not None or (
+        fc.mode is Mode.AUTO and runner.landing and runner.current >= last_nav)
+    if at_end and on_ground:
+        where = "" if landing_error is None else f", {landing_error:.2f} m from where the mission ends"
+        return True, "mission_complete", (f"mission flown to its end (item {item} of {items}); landed and "
+                                          f"disarmed at t {sim.time:.1f} s{where}")
+    return False, "mission_complete", (f"landed and disarmed at item {item} of {items}, t {sim.time:.1f} s, "
+                                       "before the mission's end")
 
 
 def _landing_target(sim: Simulation, mission: Mission) -> tuple[float, float, float] | None:
@@ -280,14 +384,20 @@ def _fly(sim: Simulation, mission: Mission, opts: RunOptions, progress, timeout:
         if s.fc.mode is Mode.AUTO and leg is not None and not s.fc.taking_off and leg.length > 1.0:
             max_xtrack = max(max_xtrack, leg.cross_track_error(s.quad.position))
 
-    sim.observers.append(observe)
+    outcome = FlightOutcome()
+    energy_at_start = sim.battery.stored_energy_wh
+    sim.observers += [observe, outcome.observe]
+    sim.fc.listeners.append(outcome.on_event)
     run_paced(sim, pacer, done, on_second=every_second)
     sim.observers.remove(observe)
+    sim.observers.remove(outcome.observe)
+    sim.fc.listeners.remove(outcome.on_event)
     target = _landing_target(sim, mission)
     landing_error = None
     if target is not None and sim.quad.on_ground:
         p = sim.quad.position
         landing_error = math.hypot(p[0] - target[0], p[1] - target[1])
+    completed, ended_by, detail = _ending(sim, mission, outcome, sim.time - t_start > limit, landing_error)
     return FlightSummary(
         items_total=len(mission.items),
         items_reached=list(sim.fc.mission_runner.reached),
@@ -297,9 +407,14 @@ def _fly(sim: Simulation, mission: Mission, opts: RunOptions, progress, timeout:
         max_tracking_error_m=max_xtrack,
         crashed=sim.quad.crashed,
         log=str(logger.path) if logger is not None and logger.error is None else None,
-        completed=not sim.fc.armed and sim.quad.on_ground and not sim.quad.crashed,
+        completed=completed,
         sim_time_s=sim.time,
         wall_time_s=time.monotonic() - wall0,
+        ended_by=ended_by,
+        ended_detail=detail,
+        failsafes=[f"{f.name}@{f.time:.1f}" for f in outcome.failsafes],
+        energy_used_wh=energy_at_start - sim.battery.stored_energy_wh,
+        energy_remaining_wh=sim.battery.stored_energy_wh,
     )
 
 

@@ -182,7 +182,11 @@ def _cmd_fly(args: argparse.Namespace) -> int:
               f"max tracking error {summary.max_tracking_error_m:.2f} m, "
               f"landing error {'-' if summary.landing_error_m is None else f'{summary.landing_error_m:.2f} m'}, "
               f"{'CRASHED' if summary.crashed else 'no crash'}, "
+              f"energy used {summary.energy_used_wh:.1f} Wh, {summary.energy_remaining_wh:.1f} Wh left, "
               f"{summary.sim_time_s / max(summary.wall_time_s, 1e-9):.0f}x real time")
+        print(f"ended by {summary.ended_by}: {summary.ended_detail}")
+    if not summary.completed:
+        print(f"vfc: mission not completed ({summary.ended_by}): {summary.ended_detail}", file=sys.stderr)
     return 0 if summary.completed else 1
 
 
