@@ -239,3 +239,39 @@ class Battery:
     def cell_voltage(self) -> float:
         """Terminal voltage per cell [V]."""
         return self.voltage / self.config.cells
+
+
+@dataclass(frozen=True, slots=True)
+class HoverEndurance:
+    """How long a full pack keeps rotors at a steady speed (``hover_endurance``).
+
+    Attributes:
+        seconds: from full until the terminal voltage under load first falls below the cut-off [s].
+        rotor_power_w: mechanical power of all rotors, sum k_M w^3 [W].
+        pack_power_w: electrical power at the terminals at the start (rotors / efficiency + avionics) [W].
+        current_a: current at the start [A].
+        energy_wh: energy stored in the full pack [Wh].
+    """
+
+    seconds: float
+    rotor_power_w: float
+    pack_power_w: float
+    current_a: float
+    energy_wh: float
+
+
+def hover_endurance(config: BatteryConfig, rotor_speeds: Sequence[float], torque_coefficient: float,
+                    cutoff_voltage: float, dt: float = 1.0) -> HoverEndurance:
+    """Run a full ``Battery`` at constant ``rotor_speeds`` [rad/s] in steps of ``dt`` seconds until its
+    terminal voltage falls below ``cutoff_voltage`` [V] (e.g. the low-battery failsafe's) or it is empty."""
+    bat = Battery(config)
+    energy = bat.stored_energy_wh
+    bat.step(rotor_speeds, torque_coefficient, 0.0)
+    current, volts = bat.current, bat.voltage
+    t = 0.0
+    while bat.voltage >= cutoff_voltage and bat.state_of_charge > 0.0 and t < 86400.0:
+        bat.step(rotor_speeds, torque_coefficient, dt)
+        t += dt
+    rotor = torque_coefficient * sum(abs(w) ** 3 for w in rotor_speeds)
+    return HoverEndurance(seconds=t, rotor_power_w=rotor, pack_power_w=volts * current, current_a=current,
+                          energy_wh=energy)

@@ -230,10 +230,19 @@ def _add_replay_command(sub) -> None:
 
 
 def _cmd_airframes(_args: argparse.Namespace) -> int:
+    from vfc.sitl import BATTERIES, HOVER_ENDURANCE_MIN_S, hover_endurance
+
     for name in airframes.names():
         af = airframes.get(name)
+        pack, e = BATTERIES[name], hover_endurance(name)
         print(f"{name:16s} mass {af.mass:.3f} kg, arm {af.arm_length:.3f} m, "
               f"hover {af.hover_rotor_speed():.1f} rad/s, T/W {af.thrust_to_weight():.2f}  ({af.source})")
+        print(f"{'':16s} pack {pack.cells}S {pack.capacity_mah:.0f} mAh, {e.energy_wh:.1f} Wh: hover takes "
+              f"{e.rotor_power_w:.0f} W at the rotors (sum k_M w^3, the paper's torque coefficient), "
+              f"{e.pack_power_w:.0f} W ({e.current_a:.1f} A) from the pack at {pack.efficiency:.0%} motor and "
+              f"ESC efficiency; hover endurance {e.seconds / 60:.1f} min to BATT_LOW_VOLT under load (the pack "
+              f"is sized for at least {HOVER_ENDURANCE_MIN_S / 60:.0f} min; its mass is not added to the "
+              "paper's)")
     return 0
 
 

@@ -79,10 +79,10 @@ FAILSAFE = (
     _spec("FS_EKF_ACTION", 1, 0, 3, "", "Position (GPS) or barometer lost: 0 announce only, 1 LAND, 2 ALT_HOLD "
           "(barometer lost: LAND), 3 LAND even in STABILIZE and ALT_HOLD", INT),
     _spec("FS_CRASH_CHECK", 1, 0, 1, "", "Disarm when a crash is detected", INT),
-    # Per airframe: the packs of vfc.sitl.BATTERIES (3S 2200 mAh, 4S 5000 mAh); low at 3.5 V a cell under
+    # Per airframe: the packs of vfc.sitl.BATTERIES (3S 4000 mAh, 4S 6000 mAh); low at 3.5 V a cell under
     # load, critical at 3.3 V a cell (ArduPilot's usual LiPo settings).
-    _spec("BATT_CAPACITY", 2200.0, 0.0, 100000.0, "mAh", "Battery capacity",
-          per_airframe={"isogai2016": 5000.0}),
+    _spec("BATT_CAPACITY", 4000.0, 0.0, 100000.0, "mAh", "Battery capacity",
+          per_airframe={"isogai2016": 6000.0}),
     _spec("BATT_LOW_VOLT", 10.5, 0.0, 100.0, "V", "Low-battery voltage (0 = off)",
           per_airframe={"isogai2016": 14.0}),
     _spec("BATT_CRT_VOLT", 9.9, 0.0, 100.0, "V", "Critical-battery voltage (0 = off)",

@@ -17,7 +17,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from sim import Environment, Quadcopter, WindModel, airframes
-from sim.battery import Battery, BatteryConfig
+from sim.airframes import STANDARD_GRAVITY
+from sim.battery import Battery, BatteryConfig, HoverEndurance
+from sim.battery import hover_endurance as hover_endurance_of
 from sim.geodesy import Home
 from sim.sensors import GpsFix, SensorConfig, SensorSuite
 from vfc import param_specs
@@ -40,12 +42,25 @@ SIM_PARAMS = (
     ParamSpec("SIM_BATT_RES", 0.0, 0.0, 5.0, "ohm", "Extra battery resistance (voltage sag)"),
 )
 
-# Battery packs that suit the presets (not in the papers): 3S 2200 mAh for the 0.5 kg Luukkonen frame,
-# 4S 5000 mAh for the 1.7 kg Isogai frame.
+# Default packs (not in the papers), sized so that each preset hovers at least 15 minutes on the simulated
+# power draw (``hover_endurance``): the rotors' drag power sum k_M w^3 with the papers' torque coefficients
+# (109 W for Luukkonen's 0.468 kg, 198 W for Isogai's 1.656 kg at hover), over 70 % motor and ESC
+# efficiency. 3S 4000 mAh (46 Wh) and 4S 6000 mAh (93 Wh). The papers' masses are not changed with the pack
+# (a LiPo of that energy weighs about 0.33 kg and 0.66 kg).
 BATTERIES = {
-    "luukkonen2011": BatteryConfig(cells=3, capacity_mah=2200.0, internal_resistance=0.03),
-    "isogai2016": BatteryConfig(cells=4, capacity_mah=5000.0, internal_resistance=0.025),
+    "luukkonen2011": BatteryConfig(cells=3, capacity_mah=4000.0, internal_resistance=0.03),
+    "isogai2016": BatteryConfig(cells=4, capacity_mah=6000.0, internal_resistance=0.025),
 }
+HOVER_ENDURANCE_MIN_S = 15 * 60.0   # what the default packs are sized for
+
+
+def hover_endurance(airframe: str) -> HoverEndurance:
+    """How long the preset's default pack hovers it, to the low-battery voltage (BATT_LOW_VOLT's default,
+    under load); the low-battery failsafe follows BATT_LOW_TIMER later."""
+    af = airframes.get(airframe)
+    cutoff = ParamRegistry(parameter_specs(), airframe=airframe)["BATT_LOW_VOLT"]
+    w = af.hover_rotor_speed(STANDARD_GRAVITY)
+    return hover_endurance_of(BATTERIES[airframe], (w,) * af.rotor_count, af.torque_coefficient, cutoff)
 
 
 def parameter_specs() -> tuple[ParamSpec, ...]:
