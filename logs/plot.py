@@ -167,9 +167,10 @@ def _numbers(ax, info: LogInfo) -> None:
         totals[s.value] = totals.get(s.value, 0.0) + s.seconds
     lines = [
         f"complete file: {'yes' if info.complete else 'NO (cut short)'}",
-        f"flight (from takeoff): {info.flight_time_s:.1f} s, armed {info.armed_s:.1f} s",
+        f"flight (takeoff to landing): {info.flight_time_s:.1f} s, armed {info.armed_s:.1f} s",
         f"distance {info.distance_m:.1f} m, max altitude {info.max_altitude_m:.1f} m",
         f"max tracking error {info.max_tracking_error_m:.2f} m",
+        f"  ({info.max_tracking_error_of})",
         f"mission: {info.items_total} items, reached {', '.join(map(str, info.items_reached)) or 'none'}",
         "modes: " + ", ".join(f"{m} {s:.0f} s" for m, s in totals.items()),
         "crashes: " + (", ".join(f"{t:.1f} s" for t in info.crashes) or "none")

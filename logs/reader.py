@@ -3,7 +3,9 @@
 One pass over the file with mcap's ``StreamReader`` collects every record; a numeric channel is decoded
 with one ``numpy.frombuffer`` over its concatenated payloads (never per message in Python). A file cut
 short by a crash (no summary, a torn last chunk) reads up to its last complete chunk, and says so
-(``FlightLog.complete`` is False).
+(``FlightLog.complete`` is False); one cut before its first chunk (a vehicle killed in its first simulated
+second) reads as its metadata and attachments with no channels and no messages, as ``vfc log recover``
+rewrites it.
 
     >>> flight = logs.read("vfc-logs/20261213T120000Z_luukkonen2011_sys1.mcap")   # doctest: +SKIP
     >>> s = flight.series("/vehicle/state")                                        # doctest: +SKIP
@@ -161,9 +163,9 @@ def read(path: str | os.PathLike[str]) -> FlightLog:
             elif isinstance(record, Footer):
                 complete = True
     except (McapError, EOFError, ValueError, OSError, struct.error) as err:
-        if not channels:
-            raise LogError(f"{path}: not a readable MCAP file ({err})") from None
-        complete = False    # torn at the end: everything before it is kept
+        if not channels and not metadata and not attachments:
+            raise LogError(f"{path}: not a readable MCAP file ({err or type(err).__name__})") from None
+        complete = False    # torn at the end (or before its first chunk): everything before it is kept
     finally:
         f.close()
     if "run" not in metadata and not channels:

@@ -42,6 +42,7 @@ from sim.sensors import GpsFix
 from vfc import __version__
 from vfc.control import fastpath
 from vfc.mission.items import Mission
+from vfc.tracking import cross_track_error
 from vfc.types import Event
 
 log = logging.getLogger("vfc.logs")
@@ -290,7 +291,6 @@ class FlightLogger:
         bits = 0
         for name in fc.failsafes:
             bits |= ch.FAILSAFE_BITS.get(name, 0)
-        leg = fc.guidance.leg
         runner = fc.mission_runner
         target = runner._target
         self._emit(t, [
@@ -300,7 +300,7 @@ class FlightLogger:
             ("/vehicle/status", pk["/vehicle/status"](
                 t, float(ch.MODES.index(fc.mode)), float(fc.armed), float(ch.LANDED_STATES.index(fc.landed_state)),
                 volt, cur, rem, mah, float(runner.current), float(len(fc.mission.items)), float(bits),
-                float(fc.gps_fix), float(q.crashed), leg.cross_track_error(est.pos) if leg is not None else 0.0,
+                float(fc.gps_fix), float(q.crashed), cross_track_error(fc),
                 math.dist(est.pos, target) if target is not None else 0.0)),
         ])
 

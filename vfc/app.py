@@ -25,6 +25,7 @@ from vfc.mission.geo import heading_from_compass_deg
 from vfc.mission.items import Cmd
 from vfc.params import ParamRegistry, apply_parm
 from vfc.sitl import SimConfig, Simulation, parameter_specs
+from vfc.tracking import TRACKING_ERROR_OF, TRACKING_RATE_HZ, cross_track_error, max_tracking_error
 from vfc.types import Mode
 
 log = logging.getLogger("vfc")
@@ -173,6 +174,10 @@ ENDINGS = ("mission_complete", "failsafe", "crash", "timeout", "pilot")   # Flig
 class FlightSummary:
     """What ``vfc fly`` reports.
 
+    ``flight_time_s`` runs from leaving the ground to the last touchdown (to the end when still in the
+    air); ``max_tracking_error_m`` is ``vfc.tracking``'s definition (``max_tracking_error_of`` names it),
+    the one ``vfc log info`` reports from the log.
+
     ``completed`` is true only when the mission was flown to its end and the vehicle landed where the
     mission ends: the last item verified ("Mission complete"), the vehicle disarmed on the ground, no crash
     and no failsafe that took over. ``ended_by`` (one of ``ENDINGS``) and ``ended_detail`` say what ended the
@@ -198,6 +203,7 @@ class FlightSummary:
     failsafes: list[str] = field(default_factory=list)
     energy_used_wh: float = 0.0
     energy_remaining_wh: float = 0.0
+    max_tracking_error_of: str = TRACKING_ERROR_OF
 
     def as_dict(self) -> dict[str, object]:
         """JSON-ready form."""
@@ -356,8 +362,9 @@ def _fly(sim: Simulation, mission: Mission, opts: RunOptions, progress, timeout:
             raise RuntimeError(f"cannot start the mission: {r.reason}")
     pacer.restart(sim.time)
     distance = 0.0
-    max_xtrack = 0.0
+    tracking: list[tuple[Mode, object, float]] = []   # vfc.tracking's samples, at its rate
     takeoff_time: float | None = None
+    touchdown_time: float | None = None
     last = sim.quad.position
     limit = opts.duration if opts.duration is not None else timeout
     t_start = sim.time
@@ -372,23 +379,30 @@ def _fly(sim: Simulation, mission: Mission, opts: RunOptions, progress, timeout:
             progress(f"item {s.mission_current + 1} of {s.mission_count}  t {s.time:6.1f} s  "
                      f"{s.mode.value}  x{pacer.real_time_factor(sim.time):.0f}")
 
-    # Track distance and cross-track error on every tick through an observer.
+    # Track distance, takeoff and touchdown on every tick through an observer.
     def observe(s: Simulation) -> None:
-        nonlocal last, distance, max_xtrack, takeoff_time
+        nonlocal last, distance, takeoff_time, touchdown_time
         p = s.quad.position
         distance += math.dist(p, last)
         last = p
-        if takeoff_time is None and not s.quad.on_ground:
-            takeoff_time = s.time
-        leg = s.fc.guidance.leg
-        if s.fc.mode is Mode.AUTO and leg is not None and not s.fc.taking_off and leg.length > 1.0:
-            max_xtrack = max(max_xtrack, leg.cross_track_error(s.quad.position))
+        if not s.quad.on_ground:
+            touchdown_time = None
+            if takeoff_time is None:
+                takeoff_time = s.time
+        elif takeoff_time is not None and touchdown_time is None:
+            touchdown_time = s.time
+
+    def sample_tracking(_tick: int) -> None:
+        fc = sim.fc
+        tracking.append((fc.mode, fc.landed_state, cross_track_error(fc)))
 
     outcome = FlightOutcome()
     energy_at_start = sim.battery.stored_energy_wh
     sim.observers += [observe, outcome.observe]
     sim.fc.listeners.append(outcome.on_event)
+    tracking_task = sim.scheduler.add("fly.tracking", TRACKING_RATE_HZ, sample_tracking)
     run_paced(sim, pacer, done, on_second=every_second)
+    sim.scheduler.remove(tracking_task)
     sim.observers.remove(observe)
     sim.observers.remove(outcome.observe)
     sim.fc.listeners.remove(outcome.on_event)
@@ -401,10 +415,11 @@ def _fly(sim: Simulation, mission: Mission, opts: RunOptions, progress, timeout:
     return FlightSummary(
         items_total=len(mission.items),
         items_reached=list(sim.fc.mission_runner.reached),
-        flight_time_s=(sim.time - takeoff_time) if takeoff_time is not None else 0.0,
+        flight_time_s=((touchdown_time if touchdown_time is not None else sim.time) - takeoff_time)
+        if takeoff_time is not None else 0.0,
         distance_m=distance,
         landing_error_m=landing_error,
-        max_tracking_error_m=max_xtrack,
+        max_tracking_error_m=max_tracking_error(tracking),
         crashed=sim.quad.crashed,
         log=str(logger.path) if logger is not None and logger.error is None else None,
         completed=completed,

@@ -179,7 +179,7 @@ def _cmd_fly(args: argparse.Namespace) -> int:
         reached = len(summary.items_reached)
         print(f"mission {args.mission}: {reached} item(s) reached of {summary.items_total}, "
               f"flight {summary.flight_time_s:.1f} s, {summary.distance_m:.1f} m flown, "
-              f"max tracking error {summary.max_tracking_error_m:.2f} m, "
+              f"max tracking error {summary.max_tracking_error_m:.2f} m ({summary.max_tracking_error_of}), "
               f"landing error {'-' if summary.landing_error_m is None else f'{summary.landing_error_m:.2f} m'}, "
               f"{'CRASHED' if summary.crashed else 'no crash'}, "
               f"energy used {summary.energy_used_wh:.1f} Wh, {summary.energy_remaining_wh:.1f} Wh left, "
