@@ -8,7 +8,9 @@ starts with ``t``, simulated seconds. Frames and units: ENU world, FLU body, SI 
 
 Foxglove's well-known schemas (JSON encoding, JSON Schema) make the 3D panel and the map work with no
 setup: ``/tf`` (``foxglove.FrameTransform``, ``world`` -> ``base_link``, ENU is Foxglove's z-up world) and
-``/vehicle/gps`` (``foxglove.LocationFix``); ``/events`` is ``foxglove.Log``.
+``/vehicle/gps`` (``foxglove.LocationFix``); ``/events`` is ``foxglove.Log`` (its fields as Foxglove means
+them: ``name`` the process, "vfc"; no source ``file`` or ``line``), and ``/vehicle/events`` (``vfc.Event``)
+carries each event's kind and mission item.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ import json
 import struct
 from dataclasses import dataclass
 
+from logs.foxglove_schemas import SCHEMAS as FOXGLOVE_SCHEMAS
 from vfc.types import LandedState, Mode
 
 
@@ -145,32 +148,49 @@ LINK_TOPIC = "/mavlink/link"
 LINK_SCHEMA_NAME = "vfc_msgs/LinkState"
 LINK_SCHEMA = b"float64 t\nfloat64 gcs_lost\n"
 
-# Foxglove well-known schemas (JSON Schema, abridged to the fields written here).
-_TIME = {"type": "object", "properties": {"sec": {"type": "integer"}, "nsec": {"type": "integer"}}}
-_VEC = {"type": "object", "properties": {k: {"type": "number"} for k in "xyz"}}
-_QUAT = {"type": "object", "properties": {k: {"type": "number"} for k in "xyzw"}}
-FOXGLOVE_SCHEMAS: dict[str, dict] = {
-    "foxglove.Log": {"type": "object", "title": "foxglove.Log", "properties": {
-        "timestamp": _TIME, "level": {"type": "integer"}, "message": {"type": "string"},
-        "name": {"type": "string"}, "file": {"type": "string"}, "line": {"type": "integer"}}},
-    "foxglove.FrameTransform": {"type": "object", "title": "foxglove.FrameTransform", "properties": {
-        "timestamp": _TIME, "parent_frame_id": {"type": "string"}, "child_frame_id": {"type": "string"},
-        "translation": _VEC, "rotation": _QUAT}},
-    "foxglove.LocationFix": {"type": "object", "title": "foxglove.LocationFix", "properties": {
-        "timestamp": _TIME, "frame_id": {"type": "string"}, "latitude": {"type": "number"},
-        "longitude": {"type": "number"}, "altitude": {"type": "number"},
-        "position_covariance": {"type": "array", "items": {"type": "number"}},
-        "position_covariance_type": {"type": "integer"}}},
+# The JSON channels: Foxglove's well-known schemas (complete, ``logs.foxglove_schemas``) and two of vfc's own.
+_NUMBER_OR_NULL = {"type": ["number", "null"]}
+JSON_SCHEMAS: dict[str, dict] = {
+    **FOXGLOVE_SCHEMAS,
+    "vfc.Mission": {
+        "$schema": "https://json-schema.org/draft/2020-12/schema", "title": "vfc.Mission", "type": "object",
+        "description": "A mission as uploaded: t [s simulated], items as MAVLink numbers, home",
+        "properties": {
+            "t": {"type": "number", "description": "Simulated time of the upload [s]"},
+            "items": {"type": "array", "description": "[command, frame, param1, param2, param3, param4, x (lat "
+                      "deg), y (lon deg), z (alt m), autocontinue]; a null param is one the file left empty",
+                      "items": {"type": "array", "minItems": 10, "maxItems": 10,
+                                "prefixItems": [{"type": "integer"}, {"type": "integer"}, *[_NUMBER_OR_NULL] * 7,
+                                                {"type": "integer"}]}},
+            "home": {"type": "array", "items": {"type": "number"},
+                     "description": "lat [deg], lon [deg], alt [m AMSL] of the file's home; empty if none"}},
+        "required": ["t", "items", "home"]},
+    "vfc.Event": {
+        "$schema": "https://json-schema.org/draft/2020-12/schema", "title": "vfc.Event", "type": "object",
+        "description": "An event of the flight controller with its machine-readable kind and mission item",
+        "properties": {
+            "t": {"type": "number", "description": "Simulated time [s]"},
+            "severity": {"type": "integer", "minimum": 0, "maximum": 7,
+                         "description": "MAV_SEVERITY (RFC 5424): 0 EMERGENCY .. 7 DEBUG"},
+            "kind": {"type": "string", "description": "mode, arm, prearm, takeoff, land, failsafe, "
+                     "mission_reached, mission_complete, mission, payload, param, signing, ..."},
+            "item": {"type": ["integer", "null"], "minimum": 0,
+                     "description": "The mission item it concerns (vfc index, 0 = first after home) or null"},
+            "mission_current": {"type": "integer", "minimum": -1,
+                                "description": "The mission's current item when it happened (-1: none)"},
+            "text": {"type": "string", "description": "The text (also sent as STATUSTEXT)"}},
+        "required": ["t", "severity", "kind", "item", "mission_current", "text"]},
 }
-JSON_CHANNELS = {"/events": "foxglove.Log", "/tf": "foxglove.FrameTransform", "/vehicle/gps": "foxglove.LocationFix",
-                 "/mission": "vfc.Mission"}
-FOXGLOVE_SCHEMAS["vfc.Mission"] = {"type": "object", "title": "vfc.Mission", "properties": {
-    "t": {"type": "number"}, "items": {"type": "array"}, "home": {"type": "array"}}}
+JSON_CHANNELS = {"/events": "foxglove.Log", "/vehicle/events": "vfc.Event", "/tf": "foxglove.FrameTransform",
+                 "/vehicle/gps": "foxglove.LocationFix", "/mission": "vfc.Mission"}
+EVENT_PROCESS = "vfc"   # foxglove.Log name: the process that logged it
 
-# foxglove.Log levels from the events' RFC 5424 severities.
-LOG_LEVEL = {0: 5, 1: 5, 2: 5, 3: 4, 4: 3, 5: 2, 6: 2, 7: 1}
+# foxglove.Log levels from the events' MAV_SEVERITY (RFC 5424): EMERGENCY is FATAL (the vehicle is lost:
+# a crash); ALERT, CRITICAL and ERROR are ERROR (failsafes, refused arming: the flight goes on); WARNING is
+# WARNING; NOTICE and INFO are INFO; DEBUG is DEBUG.
+LOG_LEVEL = {0: 5, 1: 4, 2: 4, 3: 4, 4: 3, 5: 2, 6: 2, 7: 1}
 
 
 def schema_bytes(name: str) -> bytes:
     """The JSON Schema text of a JSON channel's schema."""
-    return json.dumps(FOXGLOVE_SCHEMAS[name]).encode()
+    return json.dumps(JSON_SCHEMAS[name]).encode()

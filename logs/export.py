@@ -2,7 +2,8 @@
 
 CSV (``export_csv``): one file per numeric channel, named after its topic (``/vehicle/state`` ->
 ``vehicle_state.csv``), header = the channel's field names, one row per message, floats written with
-``repr`` so they read back bit for bit; plus ``events.csv`` (t, level, name, line, message),
+``repr`` so they read back bit for bit; plus ``events.csv`` (t, level (foxglove.Log), severity (MAV_SEVERITY),
+kind, item (empty: none), mission_current, message: ``/events`` and ``/vehicle/events`` side by side),
 ``mavlink_in.csv`` / ``mavlink_out.csv`` (t, name, msgid, sysid, compid, link, peer, wall_time, data as
 hex), ``params.csv`` (t, name, old, new) and the mission attachments as they are (``mission_N.waypoints``).
 Every channel gets its file, header only when it has no message, so each file has exactly as many rows as
@@ -25,6 +26,7 @@ from logs.reader import FlightLog, LogError
 
 # /mavlink/link is a float64 ROS 1 message too (t, gcs_lost), without the "fields" channel metadata.
 LINK_FIELDS = tuple(line.split()[1] for line in ch.LINK_SCHEMA.decode().splitlines())
+EVENT_COLUMNS = ("t", "level", "severity", "kind", "item", "mission_current", "message")
 MAVLINK_COLUMNS = ("t", "name", "msgid", "sysid", "compid", "link", "peer", "wall_time", "data")
 
 
@@ -71,8 +73,9 @@ def export_csv(flight: FlightLog, out: str | os.PathLike[str]) -> list[Path]:
         names = tuple(table)
         rows = np.column_stack([table[n] for n in names]).tolist() if table[names[0]].size else []
         written.append(_write_csv(d / f"{stem(topic)}.csv", names, rows))
-    events = [(e["t"], e.get("level"), e.get("name"), e.get("line"), e.get("message")) for e in flight.events]
-    written.append(_write_csv(d / "events.csv", ("t", "level", "name", "line", "message"), events))
+    events = [(e["t"], log.get("level"), e["severity"], e["kind"], e["item"], e["mission_current"], e["text"])
+              for e, log in zip(flight.vehicle_events, flight.events)]
+    written.append(_write_csv(d / "events.csv", EVENT_COLUMNS, events))
     for direction in ("in", "out"):
         frames = [[f[c] for c in MAVLINK_COLUMNS[:-1]] + [f["data"].hex()] for f in flight.mavlink(direction)]
         written.append(_write_csv(d / f"mavlink_{direction}.csv", MAVLINK_COLUMNS, frames))

@@ -2,7 +2,7 @@
 
 ``summarize(flight)`` reduces a ``FlightLog`` to a ``LogInfo``: duration, airframe, seed, vfc version,
 whether the file is complete, the modes with their times and the time armed (``/vehicle/status``, 10 Hz:
-each sample holds until the next; mode index into ``logs.channels.MODES``), mission progress (``/events``
+each sample holds until the next; mode index into ``logs.channels.MODES``), mission progress (``/vehicle/events``
 of kind ``mission_reached``; items numbered as in ``/mission``, 0 = the first item after home), distance
 flown and the flight time from takeoff to the last touchdown (``/vehicle/state``, the true state, 20 Hz),
 the max tracking error as ``vfc.tracking`` defines it (from ``/vehicle/status`` ``xtrack_error``, the same
@@ -173,7 +173,7 @@ def summarize(flight: FlightLog) -> LogInfo:
     for name, bit in ch.FAILSAFE_BITS.items():
         failsafes.extend((name, float(x)) for x in rising_edges(ts, bits & bit))
     failsafes.sort(key=lambda item: item[1])
-    reached = [e for e in flight.events if e.get("name") == "mission_reached"]
+    reached = [e for e in flight.vehicle_events if e["kind"] == "mission_reached"]
     missions = flight.missions()
     base = flight.time_base_ns
     seed = run.get("seed")
@@ -191,7 +191,7 @@ def summarize(flight: FlightLog) -> LogInfo:
         armed_s=held_seconds(ts, ss["armed"]),
         flight_time_s=airborne_time(t, st["on_ground"]),
         items_total=len(missions[-1]["items"]) if missions else int(ss["mission_count"].max(initial=0)),
-        items_reached=tuple(int(e.get("line", -1)) for e in reached),
+        items_reached=tuple(int(e["item"]) for e in reached if e["item"] is not None),
         distance_m=track_length(st["x"], st["y"], st["z"]),
         max_altitude_m=float(st["z"].max()) if len(t) else 0.0,
         max_tracking_error_m=max_tracking_error(zip(modes, landed, ss["xtrack_error"])),

@@ -2,7 +2,9 @@
 
 Panels: the true track in plan view (ENU metres from the local origin) with the position reference and the
 mission's waypoints (numbered as in ``/mission``, 0 = the first item after home); altitude against its
-reference; roll and pitch against their targets; yaw against its target; the four rotor speeds (actual,
+reference; roll (right wing down positive) and pitch (nose up positive, as a pilot reads them) against their
+targets; the compass heading (0 = north, clockwise, unwrapped: a full turn adds 360 degrees) against its
+target; the four rotor speeds (actual,
 commanded faint); a timeline of the modes, armed time, waypoints reached and failsafes; and the numbers of
 ``vfc log info``. Needs matplotlib (the optional extra ``plot``); it draws off screen (Agg), so it works on
 a machine without a display.
@@ -70,24 +72,23 @@ def _import_pyplot():
     return plt
 
 
-def yaw_lines(t: np.ndarray, yaw: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, ...]:
-    """(t, yaw, target) to draw [rad]: yaw continuous while it stays within +-1.5 pi, moved by a whole turn
-    (with a gap, NaN, at the move) only when it leaves that band, so a vehicle that hovers about +-pi draws
-    one line; its target is drawn as yaw plus the wrapped yaw error, so the gap between the lines is the
-    error."""
-    line = np.unwrap(yaw) if len(yaw) else yaw.copy()
-    jumps = []
-    offset = 0.0
-    for i in range(len(line)):
-        v = line[i] + offset
-        if abs(v) > 1.5 * np.pi:
-            turn = 2 * np.pi * np.round(v / (2 * np.pi))
-            offset -= turn
-            v -= turn
-            jumps.append(i)
-        line[i] = v
-    ref = line + (target - yaw + np.pi) % (2 * np.pi) - np.pi
-    return (np.insert(t, jumps, t[jumps]), np.insert(line, jumps, np.nan), np.insert(ref, jumps, np.nan))
+def heading_lines(yaw: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(heading, target heading) to draw [deg]: the compass heading (0 = north, clockwise, as a pilot reads
+    it; ``90 - yaw`` for the logged ENU yaw, 0 = east, counter-clockwise) unwrapped, so a turn draws as one
+    continuous line (a full turn adds 360), starting within [0, 360); the target is drawn as the heading
+    plus the wrapped heading error, so the gap between the lines is the error."""
+    if len(yaw) == 0:
+        return yaw.copy(), target.copy()
+    heading = 90.0 - np.degrees(np.unwrap(yaw))
+    heading -= 360.0 * np.floor(heading[0] / 360.0)
+    error = (np.degrees(yaw - target) + 180.0) % 360.0 - 180.0   # compass heading error = -(ENU yaw error)
+    return heading, heading + error
+
+
+def pilot_pitch(pitch: np.ndarray) -> np.ndarray:
+    """Pitch [rad] as a pilot reads it, nose up positive, from the logged FLU pitch (a rotation about the
+    body's left axis: positive is nose down)."""
+    return -pitch
 
 
 def _title(info: LogInfo) -> str:
@@ -151,8 +152,8 @@ def _timeline(ax, info: LogInfo, ss, flight: FlightLog) -> None:
     for name, t in info.failsafes:
         ax.axvline(t, color="#d62728", lw=1.2, ls=":")
         ax.text(t, 2.35, f"failsafe {name}", fontsize=7, color="#d62728", rotation=0, va="center")
-    for e in flight.events:
-        if e.get("name") == "mission_reached":
+    for e in flight.vehicle_events:
+        if e["kind"] == "mission_reached":
             ax.plot(e["t"], 2.35, "v", color="#ff7f0e", ms=6, mec="k", mew=0.4)
     ax.set_yticks([0.5, 1.5, 2.35])
     ax.set_yticklabels(["armed", "mode", "reached"], fontsize=8)
@@ -205,13 +206,16 @@ def plot_report(flight: FlightLog, out: str | os.PathLike[str], dpi: int = 110) 
     _versus(ax_alt, t, st["z"], sp["z"], "z", "altitude [m]", "#1f77b4", sp["t"])
     ax_alt.set_title("altitude, attitude and rotors against their targets")
     ax_att = fig.add_subplot(grid[1, 1], sharex=ax_alt)
-    _versus(ax_att, t, np.degrees(st["roll"]), np.degrees(sp["roll"]), "roll", "[deg]", "#d62728", sp["t"])
-    _versus(ax_att, t, np.degrees(st["pitch"]), np.degrees(sp["pitch"]), "pitch", "[deg]", "#2ca02c", sp["t"])
+    _versus(ax_att, t, np.degrees(st["roll"]), np.degrees(sp["roll"]), "roll (right wing down +)", "[deg]",
+            "#d62728", sp["t"])
+    _versus(ax_att, t, np.degrees(pilot_pitch(st["pitch"])), np.degrees(pilot_pitch(sp["pitch"])),
+            "pitch (nose up +)", "roll, pitch [deg]", "#2ca02c", sp["t"])
     ax_yaw = fig.add_subplot(grid[2, 1], sharex=ax_alt)
-    t_yaw, yaw, yaw_target = yaw_lines(t, st["yaw"], sp["yaw"])
-    _versus(ax_yaw, t_yaw, np.degrees(yaw), np.degrees(yaw_target), "yaw", "yaw [deg, 0 = east, ccw]",
+    # State and setpoint are written by one task at the same ticks (20 Hz): sample by sample.
+    n = min(len(t), len(sp["t"]))
+    heading, target = heading_lines(st["yaw"][:n], sp["yaw"][:n])
+    _versus(ax_yaw, t[:n], heading, target, "heading", "heading [deg, compass: 0 N, 90 E; unwrapped]",
             "#9467bd")
-    ax_yaw.set_yticks(np.arange(-270, 271, 90))
     ax_rot = fig.add_subplot(grid[3, 1], sharex=ax_alt)
     for k, colour in enumerate(ROTOR_COLOURS, start=1):
         ax_rot.plot(mo["t"], mo[f"cmd{k}"], color=colour, lw=0.6, alpha=0.35)

@@ -15,6 +15,7 @@ rewrites it.
 from __future__ import annotations
 
 import json
+import math
 import os
 import struct
 from collections import defaultdict
@@ -127,8 +128,24 @@ class FlightLog:
         return [ch.unpack_param_change(raw) for raw in self._payloads.get(ch.PARAM_TOPIC, [])]
 
     def missions(self) -> list[dict[str, object]]:
-        """The missions as uploaded (``/mission``: t, items, home)."""
-        return [json.loads(raw) for raw in self._payloads.get("/mission", [])]
+        """The missions as uploaded (``/mission``: t, items, home); a null parameter (one the file left
+        empty) reads back as NaN, as the mission held it. Older logs wrote a bare NaN, read the same."""
+        out = []
+        for raw in self._payloads.get("/mission", []):
+            body = json.loads(raw)
+            body["items"] = [[math.nan if v is None else v for v in row] for row in body.get("items", [])]
+            out.append(body)
+        return out
+
+    @property
+    def vehicle_events(self) -> list[dict[str, object]]:
+        """Every event with its kind and mission item (``/vehicle/events``, vfc.Event: t, severity, kind,
+        item (or None), mission_current, text). For a log from before that channel, built from ``/events``,
+        whose ``name`` then held the kind and ``line`` the item."""
+        if self._payloads.get("/vehicle/events"):
+            return [json.loads(raw) for raw in self._payloads["/vehicle/events"]]
+        return [{"t": e["t"], "severity": None, "kind": e.get("name", ""), "item": e.get("line"),
+                 "mission_current": None, "text": e.get("message", "")} for e in self.events]
 
 
 def read(path: str | os.PathLike[str]) -> FlightLog:

@@ -321,9 +321,17 @@ class FlightLogger:
                                                         g.alt_m, var_h, var_v).encode())
 
     def _on_event(self, ev: Event) -> None:
-        self._write_json("/events", ev.time, {
-            "timestamp": self._stamp(ev.time), "level": ch.LOG_LEVEL.get(int(ev.severity), 2), "message": ev.text,
-            "name": ev.kind, "file": "", "line": max(ev.index, 0)})
+        # Stamped when the simulation is: an event raised by a MAVLink command the bridge handles after a tick
+        # carries the controller's last tick time, one tick before the frame that caused it (logged at the
+        # simulation's time); stamping it at the later of the two keeps cause before effect and the file in
+        # log-time order (mcap doctor --strict-message-order).
+        t = max(ev.time, self.sim.time)
+        self._write_json("/events", t, {
+            "timestamp": self._stamp(t), "level": ch.LOG_LEVEL.get(int(ev.severity), 2), "message": ev.text,
+            "name": ch.EVENT_PROCESS, "file": "", "line": 0})
+        self._write_json("/vehicle/events", t, {
+            "t": t, "severity": int(ev.severity), "kind": ev.kind, "item": ev.index if ev.index >= 0 else None,
+            "mission_current": self.sim.fc.mission_runner.current, "text": ev.text})
         if ev.kind == "mode":
             self._flush()   # a mode change is a moment a user will look for: on disk at once
 
@@ -335,8 +343,10 @@ class FlightLogger:
         """The mission as uploaded: a ``/mission`` message and a QGC WPL 110 attachment."""
         items = [[it.command, it.frame, it.param1, it.param2, it.param3, it.param4, it.x, it.y, it.z,
                   int(it.autocontinue)] for it in mission.items]
+        # Strict JSON: a parameter the file left empty (QGC's null yaw, NaN inside) is null, never a bare NaN.
+        items = [[v if not isinstance(v, float) or math.isfinite(v) else None for v in row] for row in items]
         body = {"t": t, "items": items, "home": list(mission.home) if mission.home else []}
-        self._write("/mission", t, json.dumps(body, allow_nan=True).encode())
+        self._write("/mission", t, json.dumps(body, allow_nan=False).encode())
         if self.error is None:
             lines = ["QGC WPL 110"]
             home = mission.home or self.sim.fc.home_geo

@@ -123,7 +123,7 @@ def test_state_values_match_the_flight(flown):
     w_max = json.loads(flight.metadata["airframe"]["max_rotor_speed"])
     for k in range(1, 5):
         assert m[f"actual{k}"].min() >= 0.0 and m[f"actual{k}"].max() <= w_max + 1e-6
-    reached = [e["line"] for e in flight.events if e["name"] == "mission_reached"]
+    reached = [e["item"] for e in flight.vehicle_events if e["kind"] == "mission_reached"]
     assert reached == flown.summary["items_reached"]
 
 
@@ -138,17 +138,22 @@ class JsonDecoderFactory(DecoderFactory):
         return None
 
 
-_JSON_TYPES = {"object": dict, "array": list, "string": str, "number": (int, float), "integer": int}
+_JSON_TYPES = {"object": dict, "array": list, "string": str, "number": (int, float), "integer": int,
+               "null": type(None)}
+
+
+def _is_type(value, want: str) -> bool:
+    if isinstance(value, bool):
+        return False
+    return isinstance(value, _JSON_TYPES[want]) and not (want == "integer" and isinstance(value, float))
 
 
 def _schema_mismatch(value, schema: dict, where: str = "") -> str | None:
     """Where ``value`` breaks ``schema`` (types, declared properties; an unknown key breaks it), or None."""
     want = schema.get("type")
     if want is not None:
-        ok = isinstance(value, _JSON_TYPES[want]) and not isinstance(value, bool)
-        if want == "integer" and isinstance(value, float):
-            ok = False
-        if not ok:
+        wants = want if isinstance(want, list) else [want]
+        if not any(_is_type(value, w) for w in wants):
             return f"{where or '.'}: {type(value).__name__} is not {want}"
     if want == "object":
         props = schema.get("properties", {})

@@ -59,7 +59,7 @@ def test_resim_of_a_mavlink_driven_flight_is_exact(scripted_flight, e2e_kit):
     names = [f["name"] for f in flight.mavlink("in")]
     assert names.count("MISSION_ITEM_INT") == 5 and names.count("COMMAND_LONG") >= 5, names
     assert flight.topics["/mavlink/link"] == 2, flight.topics
-    modes = [e["message"] for e in flight.events if e["name"] == "mode"]
+    modes = [e["text"] for e in flight.vehicle_events if e["kind"] == "mode"]
     assert any("RTL" in m for m in modes) and any("LOITER" in m for m in modes), modes
     done = e2e_kit.vfc("replay", str(scripted_flight.log), "--resim")
     assert done.returncode == 0, done.stdout + done.stderr

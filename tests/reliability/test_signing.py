@@ -174,7 +174,7 @@ def test_signed_client_controls_the_others_are_ignored(launch_vehicle, mavlink_c
     assert ("vfc: signing: 4 signed accepted, 1 unsigned allowed; dropped 3 unsigned, 2 bad signature, "
             "1 replayed, 1 too old") in v.output(), v.output()
     (log_file,) = log_dir.glob("*.mcap")
-    events = [e["message"] for e in logs.read(log_file).events if e["name"] == "signing"]
+    events = [e["text"] for e in logs.read(log_file).vehicle_events if e["kind"] == "signing"]
     for text in wanted:
         assert any(e.startswith(text) for e in events), (text, events)
     raw = log_file.read_bytes()

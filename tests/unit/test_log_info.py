@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from logs.info import rising_edges, spans, track_length
-from logs.plot import yaw_lines
+from logs.plot import heading_lines, pilot_pitch
+from sim.rotation import rotation_matrix_from_euler
 
 
 def test_spans_of_a_mode_series():
@@ -39,21 +40,29 @@ def test_track_length_of_a_circle():
     assert track_length(np.zeros(1), np.zeros(1), np.zeros(1)) == 0.0
 
 
-def test_yaw_lines_draw_one_line_about_pi_and_the_wrapped_error():
-    """A yaw hovering about +-pi draws without a jump; a turn of 2.5 turns wraps only where it leaves
-    +-1.5 pi; the target line sits at yaw + the wrapped error (within 1e-12 rad)."""
-    t = np.arange(200, dtype=float)
-    yaw = np.where(np.arange(200) % 2 == 0, math.pi - 0.01, -math.pi + 0.01)   # about +-pi
-    target = np.full(200, math.pi)
-    tt, line, ref = yaw_lines(t, yaw, target)
-    assert len(tt) == 200 and not np.isnan(line).any(), "no gap for a yaw that only wobbles about pi"
-    assert np.max(np.abs(np.diff(line))) < 0.03
-    error = (target - yaw + math.pi) % (2 * math.pi) - math.pi
-    np.testing.assert_allclose(ref - line, error, atol=1e-12)
+def test_heading_is_the_compass_heading_unwrapped_and_its_target_the_wrapped_error():
+    """ENU yaw 0 (east) reads 90, pi/2 (north) 0, -pi/2 (south) 180; a yaw wobbling about +-pi (west) draws
+    about 270 with no jump; two and a half turns counter-clockwise (ENU) draw as one line falling 900 degrees
+    (compass headings turn the other way); the target line sits at heading + the wrapped error (1e-9 deg)."""
+    h, _ = heading_lines(np.array([0.0, math.pi / 2, -math.pi / 2]), np.zeros(3))
+    assert h[0] == pytest.approx(90.0) and h[1] == pytest.approx(0.0) and h[2] % 360 == pytest.approx(180.0)
+    yaw = np.where(np.arange(200) % 2 == 0, math.pi - 0.01, -math.pi + 0.01)
+    h, ref = heading_lines(yaw, np.full(200, math.pi))
+    assert np.all(np.abs(h - 270.0) < 1.0), "one line about west"
+    error = (90.0 - 180.0) - (90.0 - np.degrees(yaw))   # target heading (west) minus heading, then wrapped
+    np.testing.assert_allclose(ref - h, (error + 180.0) % 360.0 - 180.0, atol=1e-9)
     spin = np.linspace(0, 5 * math.pi, 500)
-    spin_wrapped = (spin + math.pi) % (2 * math.pi) - math.pi
-    tt, line, _ = yaw_lines(np.arange(500.0), spin_wrapped, spin_wrapped)
-    finite = line[~np.isnan(line)]
-    assert np.isnan(line).sum() >= 1 and np.all(np.abs(finite) <= 1.5 * math.pi + 1e-9)
-    pieces = np.split(line, np.flatnonzero(np.isnan(line)))
-    assert all(np.all(np.abs(np.diff(p[~np.isnan(p)])) < 0.05) for p in pieces), "continuous between gaps"
+    wrapped = (spin + math.pi) % (2 * math.pi) - math.pi
+    h, _ = heading_lines(wrapped, wrapped)
+    assert np.all(np.abs(np.diff(h)) < 2.0) and h[0] - h[-1] == pytest.approx(900.0)
+    assert 0.0 <= h[0] < 360.0
+
+
+def test_pitch_reads_nose_up_positive():
+    """A positive FLU pitch (about the body's left axis) puts the nose down: the pilot's pitch is its
+    negative. Checked with the simulator's own rotation: at logged pitch +0.2 rad the body x axis (the nose)
+    points below the horizon, and the pilot's pitch is -0.2 rad."""
+    r = rotation_matrix_from_euler(0.0, 0.2, 0.0)   # body -> world
+    nose_z = r[2][0]                                 # world z of body x
+    assert nose_z < -0.19
+    assert pilot_pitch(np.array([0.2]))[0] == pytest.approx(-0.2)
