@@ -105,11 +105,15 @@ class UdpLink:
         if spec.kind == "udpin":
             if not is_loopback(spec.host):
                 log.warning("listening on %s:%d: reachable from other machines", spec.host, spec.port)
-            self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            # No SO_REUSEADDR: on UDP it would let a second vehicle bind the same port and take half of the
+            # ground station's datagrams. A port in use is an error naming it.
             try:
                 self.sock.bind((spec.host, spec.port))
             except OSError as err:
                 self.sock.close()
+                if err.errno == errno.EADDRINUSE:
+                    raise LinkError(f"--mavlink {spec.url}: UDP port {spec.port} on {spec.host} is in use "
+                                    "(another vehicle or program listens there)") from None
                 raise LinkError(f"--mavlink {spec.url}: cannot bind: {err.strerror}") from None
         else:
             local = "127.0.0.1" if is_loopback(spec.host) else ("::" if family == socket.AF_INET6 else "0.0.0.0")
