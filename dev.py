@@ -50,7 +50,7 @@ def _ensure_venv(extras: str, also_ok: str | None = None) -> None:
         return
     print(f"dev.py: installing vfc{extras} into {VENV}", file=sys.stderr)
     pip = [str(BIN / "python"), "-m", "pip", "--disable-pip-version-check", "-q"]
-    subprocess.check_call([*pip, "install", "--upgrade", "pip", "setuptools>=64", "wheel"])
+    subprocess.check_call([*pip, "install", "--upgrade", "pip", "setuptools>=77", "wheel"])
     subprocess.check_call([*pip, "install", "-e", f".{extras}"], cwd=ROOT)
     STAMP.write_text(" ".join(sorted(done | {want})))
 
