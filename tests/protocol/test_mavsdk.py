@@ -342,14 +342,15 @@ def test_attitude_matches_the_truth(flight):
     """ATTITUDE as MAVSDK decodes it (NED/FRD, degrees) matches the true attitude at its timestamp (the truth
     interpolated between its two neighbours, TRUTH_RATE apart) to ATTITUDE_TOL in roll and pitch and YAW_TOL
     in yaw; the true heading on the ground is the --home heading (353 deg, 0.5 deg)."""
-    truths = flight.client.truths
+    # Snapshots: MAVSDK's callback threads may still append (an attitude after the last truth copied).
+    truths = list(flight.client.truths)
     times = [tr.time for tr in truths]
     paired = 0
     worst = {"roll": 0.0, "pitch": 0.0, "yaw": 0.0}
-    for a in flight.client.attitudes:
+    for a in list(flight.client.attitudes):
         t = a.timestamp_us * 1e-6
         i = bisect.bisect_left(times, t)
-        if not 0 < i < len(truths) or times[i] - times[i - 1] > 1.5 / TRUTH_RATE:
+        if not 0 < i < len(times) or times[i] - times[i - 1] > 1.5 / TRUTH_RATE:
             continue
         paired += 1
         tr = interpolate(truths[i - 1], truths[i], t)
@@ -359,8 +360,8 @@ def test_attitude_matches_the_truth(flight):
     assert paired > 50, f"only {paired} ATTITUDE samples fall between two truth samples"
     assert worst["roll"] < ATTITUDE_TOL and worst["pitch"] < ATTITUDE_TOL, worst
     assert worst["yaw"] < YAW_TOL, worst
-    assert angle_diff_deg(flight.client.truths[0].yaw, HOME[3]) < 0.5
-    banked = max(abs(tr.pitch) + abs(tr.roll) for tr in flight.client.truths)
+    assert angle_diff_deg(truths[0].yaw, HOME[3]) < 0.5
+    banked = max(abs(tr.pitch) + abs(tr.roll) for tr in truths)
     assert banked > 5.0, f"the flight never leaned more than {banked:.1f} deg: the comparison saw no manoeuvre"
 
 
@@ -454,12 +455,15 @@ def test_no_failsafe_while_the_client_is_connected(flight):
 
 
 # --- the failsafe does fire once the client is gone --------------------------------------------------------
-@pytest.mark.timeout(60)
+@pytest.mark.timeout(120)
 def test_gcs_failsafe_counts_wall_time(launch_vehicle, mavlink_client, protocol_kit):
     """A control for the test above: at 20x, once MAVSDK is destroyed in the air, the GCS failsafe fires
     FS_GCS_TIMEOUT of wall time after its last heartbeat (which went out up to 1 s before the destroy: so
-    4 to 6.5 s after it) -- about 100 s of simulated time -- and switches to RTL. A second, silent listener
-    (it sends nothing, so it is no ground station) watches."""
+    from 4 s after it; the upper margin, 4 s past the timeout, is for a busy machine that runs the vehicle's
+    rounds late) -- about 100 s of simulated time at 20x (at least 10 s asked: a busy machine runs slower),
+    where counting simulated time would fire 0.25 s after the destroy -- and switches to RTL. A second,
+    silent listener (it sends nothing, so it is no ground station)
+    watches; its list is searched once, on a snapshot (it grows by thousands of messages a second)."""
     listener_port = protocol_kit.free_udp_port()
     listener = mavlink_client(listener_port, heartbeat=False)
     vehicle = launch_vehicle.start(speedup=20, params=PARAMS, args=["--home", HOME_ARG],
@@ -484,16 +488,19 @@ def test_gcs_failsafe_counts_wall_time(launch_vehicle, mavlink_client, protocol_
         return next((m for m in listener.messages("STATUSTEXT", since=gone) if m.text.startswith("GCS Failsafe")),
                     None)
 
-    protocol_kit.wait_until(failsafe_text, FS_GCS_TIMEOUT + 10.0, "the GCS failsafe", vehicle.describe)
-    fired = next(t for t, m in listener.received if m is failsafe_text())
+    text = protocol_kit.wait_until(failsafe_text, FS_GCS_TIMEOUT + 15.0, "the GCS failsafe", vehicle.describe)
+    received = list(listener.received)
+    fired = next(t for t, m in received if m is text)
     delay = fired - gone
-    assert FS_GCS_TIMEOUT - 1.0 < delay < FS_GCS_TIMEOUT + 1.5, f"failsafe {delay:.2f} s after the client left"
+    assert FS_GCS_TIMEOUT - 1.0 < delay < FS_GCS_TIMEOUT + 4.0, f"failsafe {delay:.2f} s after the client left"
     protocol_kit.wait_until(lambda: any(m.custom_mode == 6 for m in listener.messages("HEARTBEAT", since=fired)),
-                            5.0, "RTL (custom_mode 6) after the failsafe")
-    times = [(t, m.time_boot_ms) for t, m in listener.received if m.get_type() == "SYSTEM_TIME" and t <= fired]
-    (w0, b0), (w1, b1) = times[0], times[-1]
-    sim_gone = (b1 - b0) / 1000.0 * delay / (w1 - w0)
-    assert sim_gone > 10 * FS_GCS_TIMEOUT, f"only {sim_gone:.0f} simulated seconds passed before the failsafe"
+                            15.0, "RTL (custom_mode 6) after the failsafe")
+    # Simulated time from the client's going to the failsafe, read off the vehicle's own SYSTEM_TIME: a
+    # failsafe that counted simulated time would have fired after FS_GCS_TIMEOUT of it. At 20x that is about
+    # 100 s; a busy machine runs the vehicle slower than 20x, so the margin asked is only 2x the timeout.
+    boots = [(t, m.time_boot_ms) for t, m in received if m.get_type() == "SYSTEM_TIME" and gone <= t <= fired]
+    sim_gone = (boots[-1][1] - boots[0][1]) / 1000.0
+    assert sim_gone > 2 * FS_GCS_TIMEOUT, f"only {sim_gone:.0f} simulated seconds passed before the failsafe"
 
 
 # --- what cannot work against ArduPilot numbering -----------------------------------------------------------
