@@ -2,7 +2,7 @@
 """Bootstrap and run vfc from a fresh checkout with nothing but Python 3.10+.
 
     python3 dev.py run [vfc run options]   # make .venv, install vfc, start a vehicle
-    python3 dev.py test [pytest options]   # make .venv, install vfc[test], run the test suite
+    python3 dev.py test [pytest options]   # make .venv, install vfc[test], run the test suite (2 workers)
     python3 dev.py vfc ARGS...             # any other vfc command inside the venv
 
 The virtual environment lives in ``.venv`` next to this file. It is (re)installed only when
@@ -55,6 +55,14 @@ def _ensure_venv(extras: str, also_ok: str | None = None) -> None:
     STAMP.write_text(" ".join(sorted(done | {want})))
 
 
+def _parallel(args: list[str]) -> list[str]:
+    """pytest-xdist options for the suite: two workers, each test file on one worker (its module-scoped
+    flights run once), unless the arguments choose (``-n``, ``--numprocesses``, ``-p no:xdist``)."""
+    chosen = any(a == "-n" or a.startswith(("-n", "--numprocesses", "--dist")) for a in args) or \
+        "no:xdist" in args
+    return [] if chosen else ["-n", "2", "--dist", "loadfile"]
+
+
 def main(argv: list[str]) -> int:
     if not argv or argv[0] not in ("run", "test", "vfc"):
         print(__doc__, file=sys.stderr)
@@ -62,7 +70,7 @@ def main(argv: list[str]) -> int:
     command, rest = argv[0], argv[1:]
     if command == "test":
         _ensure_venv("[test]")
-        return subprocess.call([str(BIN / "python"), "-m", "pytest", *rest], cwd=ROOT)
+        return subprocess.call([str(BIN / "python"), "-m", "pytest", *_parallel(rest), *rest], cwd=ROOT)
     _ensure_venv("", also_ok="[test]")
     args = ["run", *rest] if command == "run" else rest
     return subprocess.call([str(BIN / "vfc"), *args])

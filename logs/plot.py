@@ -214,7 +214,7 @@ def plot_report(flight: FlightLog, out: str | os.PathLike[str], dpi: int = 110) 
     # State and setpoint are written by one task at the same ticks (20 Hz): sample by sample.
     n = min(len(t), len(sp["t"]))
     heading, target = heading_lines(st["yaw"][:n], sp["yaw"][:n])
-    _versus(ax_yaw, t[:n], heading, target, "heading", "heading [deg, compass: 0 N, 90 E; unwrapped]",
+    _versus(ax_yaw, t[:n], heading, target, "compass heading (0 N, 90 E, unwrapped)", "heading [deg]",
             "#9467bd")
     ax_rot = fig.add_subplot(grid[3, 1], sharex=ax_alt)
     for k, colour in enumerate(ROTOR_COLOURS, start=1):

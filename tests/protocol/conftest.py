@@ -70,10 +70,23 @@ def _bindable(port: int) -> bool:
     return True
 
 
+def _worker_slice(first: int, last: int) -> tuple[int, int]:
+    """The part of [first, last) that this pytest-xdist worker uses (all of it without xdist), so two workers
+    never hand out the same port or instance, whatever their timing."""
+    worker = os.environ.get("PYTEST_XDIST_WORKER", "")
+    count = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1") or 1)
+    if not worker.startswith("gw") or count <= 1:
+        return first, last
+    k = int(worker[2:]) % count
+    size = (last - first) // count
+    return first + k * size, first + (k + 1) * size
+
+
 def free_udp_port() -> int:
-    """A UDP port on 127.0.0.1 that is free now, below the ephemeral range, and new to this session."""
+    """A UDP port on 127.0.0.1 that is free now, below the ephemeral range, new to this session and in this
+    xdist worker's slice of the range."""
     lo, _ = _ephemeral_range()
-    first, last = 20000, min(lo, 32768) - 1
+    first, last = _worker_slice(20000, min(lo, 32768) - 1)
     start = _rng.randrange(first, last)
     for offset in range(last - first):
         port = first + (start - first + offset) % (last - first)
@@ -86,7 +99,8 @@ def free_udp_port() -> int:
 def free_instance(count: int = 1) -> int:
     """An ``--instance N`` (100..200) whose default ports 14540 + 10 N and 14550 + 10 N are both free and new;
     with ``count``, the first of that many consecutive instances whose default ports all are."""
-    candidates = range(100, 202 - count)
+    lo, hi = _worker_slice(100, 202)
+    candidates = range(lo, hi - count)
     for n in _rng.sample(candidates, len(candidates)):
         ports = {14540 + 10 * k for k in range(n, n + count)} | {14550 + 10 * k for k in range(n, n + count)}
         if not _handed_out.intersection(ports) and all(_bindable(p) for p in ports):

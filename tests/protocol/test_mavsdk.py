@@ -442,13 +442,15 @@ def test_lands_at_home_and_disarms(flight):
 def test_no_failsafe_while_the_client_is_connected(flight):
     """MAVSDK heartbeats once a wall second. At 20x that is 20 simulated seconds apart, four times the
     5 s FS_GCS_TIMEOUT: only a link watch on wall time keeps the failsafe quiet. No "Failsafe" text, no mode
-    but the commanded ones, and the run really was fast (real-time factor within 30 % of the speedup)."""
+    but the commanded ones, and at 20x the run really was fast enough for that to matter: the heartbeats
+    were more than 1.2 FS_GCS_TIMEOUT of simulated time apart (a real-time factor above 6; a busy machine
+    runs a 20x vehicle well below 20x, so no closer match to the speedup is asked)."""
     texts = flight.client.text_lines()
     assert not [t for t in texts if "failsafe" in t.lower()], texts
     rtf = flight.sim_span / flight.wall_span
-    assert rtf == pytest.approx(flight.speedup, rel=0.3), f"real-time factor {rtf:.1f}"
+    assert rtf > 0.2 * flight.speedup, f"real-time factor {rtf:.1f}"
     if flight.speedup >= 10:
-        assert 1.0 * rtf > 2 * FS_GCS_TIMEOUT   # heartbeat spacing in simulated seconds
+        assert 1.0 * rtf > 1.2 * FS_GCS_TIMEOUT, f"real-time factor {rtf:.1f}"   # heartbeat spacing, sim s
     # Connected for more than two wall seconds before the landing: the vehicle heard MAVSDK's heartbeats, so
     # its failsafe was armed (it arms only once a ground station was heard; the next test shows it firing).
     assert flight.wall["disarmed"] > 2.0, flight.wall

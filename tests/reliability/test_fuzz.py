@@ -213,6 +213,7 @@ def quiet_twin(tmp_path_factory):
         b.close()
 
 
+@pytest.mark.slow
 def test_hostile_flood_in_process(bench, quiet_twin, figures):
     """The bulk (see the module docstring): 90 000 hostile datagrams at 10x a ground station's rate (with
     the 10 000 of test_hostile_traffic_against_vfc_run, 100 000).
@@ -276,6 +277,7 @@ def test_hostile_flood_in_process(bench, quiet_twin, figures):
 WARM_UP, MEASURED = 4_000, 6_400
 
 
+@pytest.mark.slow
 def test_memory_stays_bounded(bench, figures):
     """Under fire (every other 400 datagrams a flood of one type, 4 datagrams a tick), after a warm-up of
     4 000 datagrams and 1 600 more, what the bridge, the controller, the logger and pymavlink hold
