@@ -34,7 +34,7 @@ def _fly(tmp_path: Path, *extra: str) -> tuple[int, dict, str]:
 
 def test_a_mission_flown_to_its_end_is_completed_with_its_energy(tmp_path):
     """Completed, ended by mission_complete, no failsafe; energy used + remaining is the full pack's stored
-    energy (3S 2200 mAh, the resting-voltage curve integrated: tolerance 0.5 %, the avionics' draw while
+    energy (the default pack, its resting-voltage curve integrated: tolerance 0.5 %, the avionics' draw while
     the estimator aligns before arming), and the energy used lies between the charge drawn times the
     lowest and the highest resting voltage the pack had."""
     code, s, err = _fly(tmp_path)
