@@ -3,7 +3,9 @@
 One pass over the file with mcap's ``StreamReader`` collects every record; a numeric channel is decoded
 with one ``numpy.frombuffer`` over its concatenated payloads (never per message in Python). A file cut
 short by a crash (no summary, a torn last chunk) reads up to its last complete chunk, and says so
-(``FlightLog.complete`` is False).
+(``FlightLog.complete`` is False); one cut before its first chunk (a vehicle killed in its first simulated
+second) reads as its metadata and attachments with no channels and no messages, as ``vfc log recover``
+rewrites it.
 
     >>> flight = logs.read("vfc-logs/20261213T120000Z_luukkonen2011_sys1.mcap")   # doctest: +SKIP
     >>> s = flight.series("/vehicle/state")                                        # doctest: +SKIP
@@ -13,6 +15,7 @@ short by a crash (no summary, a torn last chunk) reads up to its last complete c
 from __future__ import annotations
 
 import json
+import math
 import os
 import struct
 from collections import defaultdict
@@ -125,8 +128,24 @@ class FlightLog:
         return [ch.unpack_param_change(raw) for raw in self._payloads.get(ch.PARAM_TOPIC, [])]
 
     def missions(self) -> list[dict[str, object]]:
-        """The missions as uploaded (``/mission``: t, items, home)."""
-        return [json.loads(raw) for raw in self._payloads.get("/mission", [])]
+        """The missions as uploaded (``/mission``: t, items, home); a null parameter (one the file left
+        empty) reads back as NaN, as the mission held it. Older logs wrote a bare NaN, read the same."""
+        out = []
+        for raw in self._payloads.get("/mission", []):
+            body = json.loads(raw)
+            body["items"] = [[math.nan if v is None else v for v in row] for row in body.get("items", [])]
+            out.append(body)
+        return out
+
+    @property
+    def vehicle_events(self) -> list[dict[str, object]]:
+        """Every event with its kind and mission item (``/vehicle/events``, vfc.Event: t, severity, kind,
+        item (or None), mission_current, text). For a log from before that channel, built from ``/events``,
+        whose ``name`` then held the kind and ``line`` the item."""
+        if self._payloads.get("/vehicle/events"):
+            return [json.loads(raw) for raw in self._payloads["/vehicle/events"]]
+        return [{"t": e["t"], "severity": None, "kind": e.get("name", ""), "item": e.get("line"),
+                 "mission_current": None, "text": e.get("message", "")} for e in self.events]
 
 
 def read(path: str | os.PathLike[str]) -> FlightLog:
@@ -161,9 +180,9 @@ def read(path: str | os.PathLike[str]) -> FlightLog:
             elif isinstance(record, Footer):
                 complete = True
     except (McapError, EOFError, ValueError, OSError, struct.error) as err:
-        if not channels:
-            raise LogError(f"{path}: not a readable MCAP file ({err})") from None
-        complete = False    # torn at the end: everything before it is kept
+        if not channels and not metadata and not attachments:
+            raise LogError(f"{path}: not a readable MCAP file ({err or type(err).__name__})") from None
+        complete = False    # torn at the end (or before its first chunk): everything before it is kept
     finally:
         f.close()
     if "run" not in metadata and not channels:
