@@ -201,11 +201,12 @@ def test_yaw_is_given_up_before_roll():
 
 def test_full_thrust_keeps_thrust_and_gives_up_torque():
     """Thrust demanded above full: thrust is the full thrust (1e-9 relative) and, every rotor being at the
-    top, no roll/pitch/yaw torque is given (fractions exactly 0)."""
+    top, no roll/pitch/yaw torque is given (fractions 0 to 1e-12: the headroom is a difference of rounded
+    speeds, 3.5e-15 with numpy 2.4's summation)."""
     al = _allocator("isogai2016", 0.15)
     out = al.allocate(2 * al.thrust_range[1], 0.1, -0.1, 0.01)
     assert out.thrust == pytest.approx(al.thrust_range[1], rel=REL)
-    assert (out.rp_scale, out.yaw_scale) == (0.0, 0.0)
+    assert out.rp_scale == pytest.approx(0.0, abs=1e-12) and out.yaw_scale == pytest.approx(0.0, abs=1e-12)
     assert out.saturated
 
 
