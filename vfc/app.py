@@ -20,6 +20,7 @@ from pathlib import Path
 
 from sim.environment import WindModel
 from sim.geodesy import Home
+from vfc.faults import FaultSchedule, parse_fault
 from vfc.mission import Mission, MissionFileError, MissionRejected, load_mission, validate_mission
 from vfc.mission.geo import heading_from_compass_deg
 from vfc.mission.items import Cmd
@@ -51,6 +52,7 @@ class RunOptions:
     no_log: bool = False
     signing_key: bytes | None = None           # MAVLink 2 signing key (vfc run); never written to the log
     flavour: str = "ardupilot"                 # MAVLink dialect (vfc run): "ardupilot" or "px4"
+    faults: list[str] = field(default_factory=list)   # "gps@30", "motor2@40:0.6" (vfc.faults)
 
 
 def build_simulation(opts: RunOptions, home_override: tuple[float, float, float] | None = None) -> Simulation:
@@ -74,7 +76,10 @@ def build_simulation(opts: RunOptions, home_override: tuple[float, float, float]
         params.set(name, value)
     config = SimConfig(airframe=opts.airframe, home=Home(lat, lon, alt), seed=opts.seed, wind=wind,
                        start_yaw=heading_from_compass_deg(heading))
-    return Simulation(config, params)
+    sim = Simulation(config, params)
+    if opts.faults:   # parsed before the flight, so a bad one fails at once
+        sim.observers.append(FaultSchedule([parse_fault(text) for text in opts.faults]))
+    return sim
 
 
 def run_record(opts: RunOptions, sim: Simulation) -> dict[str, object]:

@@ -100,6 +100,30 @@ def _airframe(text: str) -> str:
     return text
 
 
+def parse_param_value(text: str) -> tuple[str, float]:
+    """``NAME=VALUE``: a parameter name and a number."""
+    name, sep, value = text.partition("=")
+    if not sep or not name.strip():
+        raise argparse.ArgumentTypeError(f"--param: expected NAME=VALUE, got {text!r}")
+    try:
+        number = float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--param: {name.strip()}: value {value!r} is not a number") from None
+    if not math.isfinite(number):
+        raise argparse.ArgumentTypeError(f"--param: {name.strip()}: value {value!r} is not finite")
+    return name.strip(), number
+
+
+def _fault(text: str) -> str:
+    """``--fault``: checked here, kept as its text (RunOptions.faults; the log's metadata holds it as given)."""
+    from vfc.faults import FaultSpecError, parse_fault
+
+    try:
+        return str(parse_fault(text))
+    except FaultSpecError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+
+
 def _signing_key(text: str) -> bytes:
     """``--signing-key HEX64``: 32 bytes as 64 hex digits."""
     from mavlink_bridge.signing import SigningKeyError, parse_key
@@ -139,6 +163,12 @@ def _add_sim_options(p: argparse.ArgumentParser, default_speedup: float) -> None
     p.add_argument("--seed", type=_int_range("--seed", 0, 2**31 - 1), default=0, help="random seed")
     p.add_argument("--wind", type=parse_wind, default=None, help="SPD,DIR[,GUST] (m/s, deg from, m/s)")
     p.add_argument("--params", dest="params_file", default=None, help="parameter file (NAME VALUE lines)")
+    p.add_argument("--param", dest="param_values", type=parse_param_value, action="append", default=[],
+                   metavar="NAME=VALUE", help="set a parameter before start, after --params (repeatable)")
+    p.add_argument("--fault", dest="faults", type=_fault, action="append", default=[],
+                   metavar="gps@T|baro@T|motorN@T[:THRUST]",
+                   help="a fault at simulated second T: GPS or barometer loss, motor N (0-3) keeps THRUST of "
+                        "its thrust (default 0); a SIM_* parameter change made by the simulation (repeatable)")
     p.add_argument("--log-dir", default=None, help="where the MCAP log goes (default vfc-logs/)")
     p.add_argument("--no-log", action="store_true", help="do not write a log")
 
@@ -151,7 +181,8 @@ def _options(args: argparse.Namespace):
                       sysid=getattr(args, "sysid", None), instance=getattr(args, "instance", 0),
                       mavlink=list(getattr(args, "mavlink", [])), log_dir=args.log_dir, no_log=args.no_log,
                       signing_key=getattr(args, "signing_key", None),
-                      flavour=getattr(args, "flavour", "ardupilot"))
+                      flavour=getattr(args, "flavour", "ardupilot"),
+                      extra_params=dict(args.param_values), faults=list(args.faults))
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -341,6 +372,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--airframe", type=_airframe, default="luukkonen2011")
     p.set_defaults(func=_cmd_params)
     _add_log_commands(sub)
+    from vfc.sweep.cli import add_sweep_commands
+
+    add_sweep_commands(sub)
     return parser
 
 
@@ -366,7 +400,10 @@ def _join_list_values(argv: list[str]) -> list[str]:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``vfc`` console script."""
-    args = build_parser().parse_args(_join_list_values(sys.argv[1:] if argv is None else list(argv)))
+    from vfc.sweep.cli import sweep_argv
+
+    argv = sweep_argv(sys.argv[1:] if argv is None else list(argv))
+    args = build_parser().parse_args(_join_list_values(argv))
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING,
                         format="vfc: %(levelname)s: %(message)s")
     try:
