@@ -11,6 +11,14 @@ import pytest
 ROOT = Path(__file__).resolve().parents[2]
 OURS = ("sim", "vfc", "mavlink_bridge", "logs")
 COMPOSITION_ROOTS = {"vfc.app", "vfc.cli", "vfc.__main__", "vfc.replay"}
+# Packages every module of which is a composition root. vfc.sweep: it runs vfc.app's headless flight (the
+# whole stack) in Dask workers and its CLI is part of vfc.cli's, so it stands where vfc.app does.
+COMPOSITION_ROOT_PACKAGES = {"vfc.sweep"}
+
+
+def _is_root(module: str) -> bool:
+    return module in COMPOSITION_ROOTS or any(module == p or module.startswith(p + ".")
+                                              for p in COMPOSITION_ROOT_PACKAGES)
 
 # package -> packages of ours it may import (besides itself)
 ALLOWED = {
@@ -62,8 +70,8 @@ def test_dependency_direction(module: str, path: Path):
     pkg = module.split(".")[0]
     for imported in _imports(path, module):
         top = imported.split(".")[0]
-        if top in OURS and top != pkg and module not in COMPOSITION_ROOTS:
+        if top in OURS and top != pkg and not _is_root(module):
             assert top in ALLOWED[pkg], f"{module} imports {imported}: {pkg} may not depend on {top}"
         owner = EXCLUSIVE.get(top)
-        if owner is not None and module not in COMPOSITION_ROOTS:
+        if owner is not None and not _is_root(module):
             assert pkg == owner, f"{module} imports {imported}: only {owner} may import {top}"
