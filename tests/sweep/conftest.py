@@ -12,13 +12,12 @@ from sweep_harness import start_cluster
 @pytest.fixture(scope="module")
 def local_client():
     """A 2-worker LocalCluster of processes (as ``vfc sweep`` makes by default)."""
+    from vfc.sweep.engine import close_local
     from vfc.sweep.engine import local_client as make
 
     client = make(2)
     yield client
-    cluster = client.cluster
-    client.close()
-    cluster.close()
+    close_local(client)
 
 
 @pytest.fixture

@@ -102,3 +102,20 @@ def test_plot_writes_a_png(tmp_path):
     data = Path(out).read_bytes()
     assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
     assert not math.isnan(wilson(3, 4).rate)
+
+
+def test_wind_grid_shows_where_completion_stops():
+    rows = [row(f"{s}-{d}", wind_speed=float(s), wind_dir=float(d), completed=s < 12) for s in (0, 6, 12)
+            for d in (0, 90)]
+    grid = format_report(rows).split("completed/runs by wind speed")[1].splitlines()
+    assert grid[1].split() == ["speed", "0", "90"]
+    assert grid[2].split() == ["0", "1/1", "1/1"] and grid[4].split() == ["12", "0/1", "0/1"]
+
+
+def test_sweep_report_is_its_own_command():
+    from vfc.sweep.cli import sweep_argv
+
+    assert sweep_argv(["sweep", "report", "r.csv"]) == ["sweep-report", "r.csv"]
+    assert sweep_argv(["-v", "sweep", "report", "r.csv"]) == ["-v", "sweep-report", "r.csv"]
+    assert sweep_argv(["sweep", "./report", "--seed", "1"]) == ["sweep", "./report", "--seed", "1"]
+    assert sweep_argv(["fly", "report"]) == ["fly", "report"]

@@ -37,6 +37,13 @@ def local_client(workers: int | None = None):
     return Client(cluster)
 
 
+def close_local(client) -> None:
+    """Close a ``local_client`` and its cluster."""
+    cluster = client.cluster
+    client.close()
+    cluster.close()
+
+
 def dashboard_link(client) -> str | None:
     """The cluster's dashboard address, or None when it has none."""
     if "dashboard" not in client.scheduler_info().get("services", {}):
@@ -67,9 +74,7 @@ def run_plan(mission: MissionText, axes: Axes, results: str | os.PathLike[str], 
     finally:
         store.close()
         if own and client is not None:
-            cluster = client.cluster
-            client.close()
-            cluster.close()
+            close_local(client)
     return [store.rows[run.key] for run in plan]
 
 

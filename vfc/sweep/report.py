@@ -94,6 +94,9 @@ def format_report(rows: list[dict], worst: int = 10) -> str:
         for value, rate in rates_by(rows, column).items():
             shown = "none" if value in ("", None) else (f"{value:g}" if isinstance(value, float) else value)
             lines.append(f"  {shown!s:>14s}  {_fmt_rate(rate)}")
+    varying = varying_axes(rows)
+    if "wind_speed" in varying and "wind_dir" in varying:
+        lines += ["", *wind_grid(rows)]
     bad = sorted((r for r in rows if failed(r)), key=badness)[:worst]
     if bad:
         lines.append(f"\nworst {len(bad)} run(s) (replay each with its command):")
@@ -103,6 +106,23 @@ def format_report(rows: list[dict], worst: int = 10) -> str:
                          f"{', CRASHED' if r.get('crashed') else ''}")
             lines.append(f"    {fly_command(r)}")
     return "\n".join(lines)
+
+
+def wind_grid(rows: list[dict]) -> list[str]:
+    """Completed / runs per wind speed (rows) and direction (columns): where the mission stops completing."""
+    cells: dict = defaultdict(lambda: [0, 0])
+    for r in rows:
+        cell = cells[(r["wind_speed"], r["wind_dir"])]
+        cell[0] += not failed(r)
+        cell[1] += 1
+    speeds = sorted({k[0] for k in cells})
+    dirs = sorted({k[1] for k in cells})
+    out = ["completed/runs by wind speed (m/s, rows) and direction it blows from (deg, columns):",
+           "  speed " + "".join(f"{d:>7g}" for d in dirs)]
+    for s in speeds:
+        shown = [f"{cells[(s, d)][0]}/{cells[(s, d)][1]}" if (s, d) in cells else "-" for d in dirs]
+        out.append(f"  {s:5g} " + "".join(f"{c:>7s}" for c in shown))
+    return out
 
 
 def wilson_all(rows: list[dict]) -> Rate:
