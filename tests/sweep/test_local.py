@@ -108,3 +108,12 @@ def test_cli_bad_axis_exits_2_naming_it(args, says, tmp_path):
 
 def test_vfc_launcher_is_the_installed_cli():
     assert VFC[-1].endswith("sys.exit(main())")
+
+
+def test_cli_sweep_file_and_flags_over_it(tmp_path):
+    f = tmp_path / "s.toml"
+    f.write_text(f'mission = "{HOP}"\nseed = "0:2"\nwind = ["0:12:3,0:360:45"]\n')
+    done = vfc("sweep", "--file", str(f), "--dry-run")
+    assert done.returncode == 0 and "the product of the axes, 120 runs" in done.stdout, done.stderr
+    done = vfc("sweep", "--file", str(f), "--seed", "5", "--runs", "7", "--dry-run")   # flags replace the file's
+    assert done.returncode == 0 and "7 sampled runs" in done.stdout and "'seed': 5" in done.stdout
