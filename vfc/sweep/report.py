@@ -151,16 +151,23 @@ def plot_report(rows: list[dict], path: str) -> str:
         radius = [k[1] for k in keys]
         rate = [float(np.mean(cells[k])) for k in keys]
         dots = ax.scatter(theta, radius, c=rate, cmap="RdYlGn", vmin=0, vmax=1, s=140, edgecolors="k")
+        ax.set_rmax(max(radius) * 1.12 if max(radius) > 0 else 1.0)
         fig.colorbar(dots, ax=ax, pad=0.12, label="completion rate")
-        ax.set_title("completion by wind (from direction; radius = speed m/s)", fontsize=10)
+        ax.set_title("completion by wind\n(direction it blows from; radius = speed m/s)", fontsize=10, pad=14)
     else:
         ax.set_title("no wind axis", fontsize=10)
     ax = fig.add_subplot(1, 3, 2)
-    errors = [r["landing_error_m"] for r in rows if r.get("landing_error_m") is not None]
-    ax.hist(errors, bins=20, color="tab:blue")
-    ax.set_xlabel("landing error [m]")
+    landed = [(r["landing_error_m"], not failed(r)) for r in rows if r.get("landing_error_m") is not None]
+    if landed:   # log-spaced bins: a landing a few decimetres off and one hundreds of metres off on one axis
+        lo = max(min(e for e, _ in landed), 1e-3)
+        bins = np.logspace(np.log10(lo), np.log10(max(max(e for e, _ in landed), lo * 10)), 30)
+        ax.hist([[e for e, ok in landed if ok], [e for e, ok in landed if not ok]], bins=bins, stacked=True,
+                color=["tab:green", "tab:red"], label=["completed", "not completed"])
+        ax.set_xscale("log")
+        ax.legend(fontsize=8)
+    ax.set_xlabel("landing error [m] (log scale)")
     ax.set_ylabel("runs")
-    ax.set_title(f"landing error ({len(errors)} landed runs)", fontsize=10)
+    ax.set_title(f"landing error ({len(landed)} landed runs)", fontsize=10)
     ax = fig.add_subplot(1, 3, 3)
     margin = [(r.get("wind_speed") or 0.0, r["energy_remaining_wh"], not failed(r))
               for r in rows if r.get("energy_remaining_wh") is not None]

@@ -17,6 +17,7 @@ An axis given on the command line replaces the file's.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -102,7 +103,7 @@ def file_texts(path: str) -> tuple[AxisTexts, str | None]:
         raise SweepFileError(f"{path}: {err}") from None
     mission = data.get("mission")
     if mission is not None:
-        mission = str(Path(path).parent / mission)
+        mission = os.path.normpath(Path(path).parent / mission)
     return t, mission
 
 
