@@ -77,3 +77,11 @@ def test_cli_bad_fault_or_param_exits_2_naming_it(args, says, capsys):
     with pytest.raises(SystemExit) as exit_:
         main(["fly", str(HOP), "--no-log", *args])
     assert exit_.value.code == 2 and says in capsys.readouterr().err
+
+
+def test_a_logged_flight_with_a_fault_re_simulates_exactly(tmp_path, capsys):
+    """The faults are in the log's run metadata, so ``vfc replay --resim`` schedules them again."""
+    code = main(["fly", str(HOP), "--json", "--log-dir", str(tmp_path), "--fault", "gps@10"])
+    log = json.loads(capsys.readouterr().out)["log"]
+    assert code == 1 and log is not None
+    assert main(["replay", log, "--resim"]) == 0, capsys.readouterr().out
