@@ -3,8 +3,8 @@ scale with Dask workers on this machine.
 
     .venv/bin/python benchmarks/bench_sweep.py [--runs 20] [--big 1000] [--no-write]
 
-Mission: benchmarks/data/triangle_60s.waypoints (takeoff to 10 m, a 50 m triangle, land: 68 s simulated,
-67 s of it flying). Every configuration flies the same runs (seeds 0..N-1, no wind, no logs):
+Mission: benchmarks/data/triangle_60s.waypoints (takeoff to 10 m, a 50 m triangle, land: about 65 s of
+flight; the figure measured is printed). Every configuration flies the same runs (seeds 0..N-1, no wind, no logs):
 
 * reference: ``vfc.app.fly_mission`` in this process, one after another (what ``vfc fly`` does);
 * LocalCluster, 1 worker process, then 2 (``vfc sweep``'s default cluster; started before the clock);
@@ -137,10 +137,13 @@ def main() -> int:
     one = results["local1"][0] / n
     rate = {k: n / v[0] for k, v in results.items()}
     worker_flight = statistics.median(r["wall_time_s"] for r in results["local1"][1])
+    flight = statistics.median(r["flight_time_s"] for r in results["local1"][1])
+    simulated = statistics.median(r["sim_time_s"] for r in results["local1"][1])
     lines = [
         f"Command: `.venv/bin/python benchmarks/bench_sweep.py --runs {n} --big {args.big}` (mission "
-        "benchmarks/data/triangle_60s.waypoints: 68 s simulated, 67 s of flight; seeds 0..N-1, no wind, "
-        "`--keep-logs none`; cluster start-up not in the sweep times).",
+        f"benchmarks/data/triangle_60s.waypoints: {flight:.1f} s of flight, {simulated:.1f} s simulated with "
+        "the pre-arm wait; seeds 0..N-1, no wind, `--keep-logs none`; cluster start-up not in the sweep "
+        "times).",
         "",
         *machine_lines(),
         f"- load average (1 min) at start / end: {load0[0]:.2f} / {load1[0]:.2f} (the machine is shared with "
