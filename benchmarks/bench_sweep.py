@@ -164,7 +164,8 @@ def main() -> int:
         "",
         f"- overhead per run over an in-process flight (1 worker: wall / runs - in-process median): "
         f"{one - ref_median:+.3f} s ({100 * (one - ref_median) / ref_median:+.0f} %); the flight itself inside "
-        f"the worker (row wall_time_s, median): {worker_flight:.3f} s",
+        f"the worker (row wall_time_s, median): {worker_flight:.3f} s; so the cost of Dask itself per run "
+        f"(1 worker: wall / runs - that median) is {one - worker_flight:+.3f} s",
         f"- scaling 1 -> 2 workers (LocalCluster): {rate['local2'] / rate['local1']:.2f}x; separately started "
         f"scheduler + 2 workers: {rate['external'] / rate['local1']:.2f}x",
         f"- LocalCluster start-up: {results['local1'][2]:.1f} s (1 worker), {results['local2'][2]:.1f} s (2)",
