@@ -8,11 +8,14 @@ import os
 import signal
 import subprocess
 
+import pytest
 from distributed import Client
 from sweep_harness import HOP, VFC, wait_for
 
 from vfc.sweep.spec import AxisTexts, build_axes
 from vfc.sweep.store import read_rows
+
+pytestmark = pytest.mark.slow   # real clusters of worker processes: minutes on a busy machine
 
 
 def test_sweep_through_scheduler_uses_both_workers(dask_cluster, tmp_path):

@@ -21,6 +21,8 @@ from vfc.sweep.worker import MissionText, RunSettings
 SAME = ("completed", "ended_by", "ended_detail", "items_total", "flight_time_s", "distance_m", "energy_used_wh",
         "energy_remaining_wh", "landing_error_m", "max_tracking_error_m", "crashed", "sim_time_s")
 
+pytestmark = pytest.mark.slow   # real clusters of worker processes: minutes on a busy machine
+
 
 def test_api_table_every_row_once_and_replay_bit_for_bit(local_client, tmp_path):
     axes = Axes(seeds=[0, 1], faults=["", "gps@10"], params={"SIM_BATT_RES": parse_values("--param", "0.02")})
