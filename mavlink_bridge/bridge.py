@@ -323,10 +323,8 @@ class MavlinkBridge:
     def _dispatch(self, msg, peer: Peer, now: float) -> None:
         t = msg.get_type()
         if t == "HEARTBEAT":
-            if msg.type == mav.MAV_TYPE_GCS or msg.get_srcSystem() == int(self.vehicle.params["SYSID_MYGCS"]):
-                peer.gcs = True
-                self._gcs_last_wall = now
-                self.vehicle.gcs_heartbeat()
+            if self.flavour.is_my_gcs(msg):
+                self._gcs_seen(peer, now)
             return
         if not self._for_us(msg):
             self.counters["ignored"] += 1
@@ -336,7 +334,7 @@ class MavlinkBridge:
         elif t == "COMMAND_INT":
             self.commands.handle(from_int(msg), peer, now)
         elif t == "SET_MODE":
-            self.set_custom_mode(msg.custom_mode)
+            self.flavour.handle_set_mode(msg, peer)
         elif t in ("MISSION_ITEM", "MISSION_ITEM_INT") and msg.current == 2:
             self._guided_item(msg, peer)
         elif t.startswith("MISSION_"):
@@ -354,12 +352,17 @@ class MavlinkBridge:
         elif t == "SET_ATTITUDE_TARGET":
             if self.flavour.accept_setpoint(now):
                 self.offboard.attitude_target(msg)
-        elif t == "MANUAL_CONTROL":
+        elif t in ("MANUAL_CONTROL", "RC_CHANNELS_OVERRIDE"):
+            if not self.flavour.obeys_pilot(msg):   # ArduPilot: only from SYSID_MYGCS
+                self.counters["ignored"] += 1
+                return
+            if self.flavour.is_my_gcs(msg):   # ArduPilot: pilot input from the GCS is a heartbeat too
+                self._gcs_seen(peer, now)
             self.flavour.pilot_input(now)
-            self.offboard.manual_control(msg)
-        elif t == "RC_CHANNELS_OVERRIDE":
-            self.flavour.pilot_input(now)
-            self.offboard.rc_override(msg)
+            if t == "MANUAL_CONTROL":
+                self.offboard.manual_control(msg)
+            else:
+                self.offboard.rc_override(msg)
         elif t == "REQUEST_DATA_STREAM":
             self._request_data_stream(msg)
         elif t == "TIMESYNC":
@@ -369,6 +372,12 @@ class MavlinkBridge:
             self._setup_signing(msg)
         else:
             self.counters["unknown"] += 1
+
+    def _gcs_seen(self, peer: Peer, now: float) -> None:
+        """Traffic from this vehicle's ground station: it feeds the GCS failsafe."""
+        peer.gcs = True
+        self._gcs_last_wall = now
+        self.vehicle.gcs_heartbeat()
 
     def _guided_item(self, msg, peer: Peer) -> None:
         """A MISSION_ITEM(_INT) with current = 2: "fly to here" in GUIDED (MAVProxy's ``guided``, Mission

@@ -1,9 +1,12 @@
 """COMMAND_LONG and COMMAND_INT: each answered by one COMMAND_ACK with the right MAV_RESULT.
 
 Commands map onto the vehicle's command API (ENU/SI after conversion here); anything not listed answers
-UNSUPPORTED. A command the link delivered twice (same frame sequence number and parameters) or repeated
-with a rising ``confirmation`` (a client retrying because it missed the
-ACK) is executed once: the repeat gets the first answer again.
+UNSUPPORTED. The results are ArduCopter 4.5's (ArduCopter/GCS_MAVLink_Copter.cpp, GCS_MAVLink/GCS_Common.cpp):
+a command with bad parameters is DENIED, one the vehicle cannot carry out now (a refused mode change, arm,
+disarm or takeoff) FAILED, whatever reason the vehicle gives; the reason goes out as a STATUSTEXT. A
+command the link delivered twice (same frame sequence number and parameters) or repeated with a rising
+``confirmation`` (a client retrying because it missed the ACK) is executed once: the repeat gets the first
+answer again.
 """
 
 from __future__ import annotations
@@ -66,6 +69,12 @@ def _deny(reason: str) -> CommandResult:
     return CommandResult(Result.DENIED, reason)
 
 
+def _failed_unless_ok(result: CommandResult) -> CommandResult:
+    """ArduCopter answers FAILED whenever the vehicle refuses (``copter.set_mode``, ``arming.arm``,
+    ``do_user_takeoff`` false), whether vfc's reason is a DENIED or a TEMPORARILY_REJECTED one."""
+    return result if result.ok else CommandResult(Result.FAILED, result.reason)
+
+
 class CommandHandler:
     """Executes commands against the vehicle through the bridge (which sends replies)."""
 
@@ -76,15 +85,16 @@ class CommandHandler:
         self.handlers: dict[int, Callable[[Command, Peer], CommandResult]] = {
             mav.MAV_CMD_COMPONENT_ARM_DISARM: self._arm_disarm,
             mav.MAV_CMD_NAV_TAKEOFF: self._takeoff,
-            mav.MAV_CMD_NAV_LAND: lambda c, p: self.vehicle.land(),
-            mav.MAV_CMD_NAV_RETURN_TO_LAUNCH: lambda c, p: self.vehicle.return_to_launch(),
+            mav.MAV_CMD_NAV_LAND: lambda c, p: _failed_unless_ok(self.vehicle.land()),
+            mav.MAV_CMD_NAV_RETURN_TO_LAUNCH: lambda c, p: _failed_unless_ok(self.vehicle.return_to_launch()),
             mav.MAV_CMD_DO_SET_MODE: self._set_mode,
             mav.MAV_CMD_MISSION_START: self._mission_start,
             mav.MAV_CMD_DO_REPOSITION: self._reposition,
             mav.MAV_CMD_DO_CHANGE_SPEED: self._change_speed,
             mav.MAV_CMD_CONDITION_YAW: self._condition_yaw,
             mav.MAV_CMD_DO_SET_HOME: self._set_home,
-            mav.MAV_CMD_NAV_LOITER_UNLIM: lambda c, p: self.vehicle.set_mode(Mode.LOITER),
+            mav.MAV_CMD_NAV_LOITER_UNLIM: lambda c, p: _failed_unless_ok(self.vehicle.set_mode(Mode.LOITER)),
+            mav.MAV_CMD_DO_PAUSE_CONTINUE: self._pause_continue,
             mav.MAV_CMD_DO_FENCE_ENABLE: self._fence_enable,
             mav.MAV_CMD_SET_MESSAGE_INTERVAL: self._set_message_interval,
             mav.MAV_CMD_GET_MESSAGE_INTERVAL: self._get_message_interval,
@@ -136,18 +146,19 @@ class CommandHandler:
     def _arm_disarm(self, c: Command, peer: Peer) -> CommandResult:
         force = math.isfinite(c.params[1]) and round(c.params[1]) == FORCE_ARM_MAGIC   # NaN: not given (PX4)
         if c.params[0] == 1.0:
-            return self.vehicle.arm(force)
+            return _failed_unless_ok(self.vehicle.arm(force))
         if c.params[0] == 0.0:
-            return self.vehicle.disarm(force)
-        return _deny(f"param1 {c.params[0]} must be 0 (disarm) or 1 (arm)")
+            return _failed_unless_ok(self.vehicle.disarm(force))
+        return CommandResult(Result.UNSUPPORTED, f"param1 {c.params[0]} must be 0 (disarm) or 1 (arm)")
 
     def _takeoff(self, c: Command, peer: Peer) -> CommandResult:
+        if c.frame is not None and c.frame not in (mav.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                                                   mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT):
+            return _deny(f"frame {c.frame}: the altitude must be relative to home (MAV_FRAME_GLOBAL_RELATIVE_ALT)")
         alt = c.params[6]
         if not math.isfinite(alt) or alt <= 0:
             alt = self.vehicle.fc.cfg.takeoff_alt_default
-        if c.frame in (mav.MAV_FRAME_GLOBAL, mav.MAV_FRAME_GLOBAL_INT):
-            alt -= self.vehicle.fc.home_geo[2]
-        return self.vehicle.takeoff(alt)
+        return _failed_unless_ok(self.vehicle.takeoff(alt))
 
     def _set_mode(self, c: Command, peer: Peer) -> CommandResult:
         base, custom = int(c.params[0]), int(c.params[1])
@@ -156,9 +167,9 @@ class CommandHandler:
         return self.bridge.set_custom_mode(custom)
 
     def _mission_start(self, c: Command, peer: Peer) -> CommandResult:
-        first = int(c.params[0]) if math.isfinite(c.params[0]) else 0
-        index = max(0, first - self.bridge.mission_seq_offset)
-        return self.vehicle.start_mission(index)
+        if c.params[0] != 0 or c.params[1] != 0:   # ArduCopter: "first-item/last item not supported"
+            return _deny("first and last item (param1, param2) must be 0")
+        return _failed_unless_ok(self.vehicle.resume_mission())
 
     def _reposition(self, c: Command, peer: Peer) -> CommandResult:
         v = self.vehicle
@@ -186,14 +197,17 @@ class CommandHandler:
 
     def _change_speed(self, c: Command, peer: Peer) -> CommandResult:
         kind, speed = c.params[0], c.params[1]
-        if speed == -1:                     # "no change"
-            return CommandResult(Result.ACCEPTED)
-        return self.vehicle.set_speed(speed, int(kind) if math.isfinite(kind) else 1)
+        if not (math.isfinite(speed) and speed > 0):      # ArduCopter: the target speed must be positive
+            return _deny(f"speed {speed:g} m/s must be > 0")
+        if kind not in (0, 1, 2, 3):
+            return _deny(f"speed type {kind:g} must be 0 to 3")
+        return _failed_unless_ok(self.vehicle.set_speed(speed, int(kind)))
 
     def _condition_yaw(self, c: Command, peer: Peer) -> CommandResult:
         angle, _rate, direction, relative = c.params[:4]
-        if not (math.isfinite(angle) and 0.0 <= angle <= 360.0):
-            return _deny(f"angle {angle:g} deg outside [0, 360]")
+        if not (math.isfinite(angle) and 0.0 <= angle <= 360.0) or relative not in (0, 1):
+            return CommandResult(Result.FAILED, f"angle {angle:g} deg outside [0, 360] or param4 {relative:g} "
+                                 "not 0 (absolute) or 1 (relative)")
         fc = self.vehicle.fc
         if relative:
             sign = -1.0 if direction < 0 else 1.0   # +1 = clockwise seen from above = -yaw in ENU
@@ -244,8 +258,8 @@ class CommandHandler:
 
     def _request_message(self, c: Command, peer: Peer) -> CommandResult:
         msg_id = self._message_id(c.params[0])
-        if not self.bridge.send_now(msg_id, peer):
-            return CommandResult(Result.UNSUPPORTED, f"message {msg_id} cannot be requested")
+        if not self.bridge.send_now(msg_id, peer):   # ArduPilot: FAILED for a message it cannot send
+            return CommandResult(Result.FAILED, f"message {msg_id} cannot be requested")
         return CommandResult(Result.ACCEPTED)
 
     def _request_capabilities(self, c: Command, peer: Peer) -> CommandResult:
@@ -259,6 +273,16 @@ class CommandHandler:
             return _deny("disarm before rebooting")
         self.bridge.request_reboot()
         return CommandResult(Result.ACCEPTED)
+
+    def _pause_continue(self, c: Command, peer: Peer) -> CommandResult:
+        """DO_PAUSE_CONTINUE as ArduCopter's ``handle_command_pause_continue``: param1 0 pauses (stops on
+        the track and holds), 1 resumes, in AUTO and GUIDED; FAILED where the mode cannot, DENIED for any
+        other param1."""
+        if c.params[0] == 0:
+            return _failed_unless_ok(self.vehicle.pause())
+        if c.params[0] == 1:
+            return _failed_unless_ok(self.vehicle.resume())
+        return _deny(f"param1 {c.params[0]:g} must be 0 (pause) or 1 (continue)")
 
     def _set_mission_current(self, c: Command, peer: Peer) -> CommandResult:
         seq = int(c.params[0])

@@ -42,12 +42,6 @@ def _finite(*values: float) -> bool:
     return all(math.isfinite(v) for v in values)
 
 
-def _pwm_ok(pwm: int) -> bool:
-    """An RC_CHANNELS_OVERRIDE channel that overrides: a PWM in 800..2200 (0 and 65535 release it, anything
-    else outside is not a stick position)."""
-    return 800 <= pwm <= 2200
-
-
 class Offboard:
     """Applies setpoints and pilot input to the vehicle (see the module docstring)."""
 
@@ -168,18 +162,8 @@ class Offboard:
                                               yaw=axis(msg.r)))
 
     def rc_override(self, msg) -> CommandResult:
-        """RC_CHANNELS_OVERRIDE channels 1-4 (roll, pitch, throttle, yaw), ArduPilot's AETR order: PWM
-        1000..2000; pitch low = forward; 0 or 65535 = no override of that channel."""
-        chans = (msg.chan1_raw, msg.chan2_raw, msg.chan3_raw, msg.chan4_raw)
-        if not any(_pwm_ok(pwm) for pwm in chans):   # nothing overridden: the sticks stay as they are
-            return CommandResult(Result.DENIED)
-        prev = self.vehicle.fc.pilot or Sticks(throttle=0.0)
-
-        def norm(pwm: int, default: float, centre: bool = True) -> float:
-            if not _pwm_ok(pwm):
-                return default
-            return max(-1.0, min(1.0, (pwm - 1500) / 500.0)) if centre else max(0.0, min(1.0, (pwm - 1000) / 1000.0))
-
-        sticks = Sticks(roll=norm(chans[0], prev.roll), pitch=-norm(chans[1], -prev.pitch),
-                        throttle=norm(chans[2], prev.throttle, centre=False), yaw=norm(chans[3], prev.yaw))
-        return self.vehicle.set_sticks(sticks)
+        """RC_CHANNELS_OVERRIDE channels 1-18 to the vehicle's RC input (``vfc.rc_input``): sticks by RCMAP_*
+        (ArduPilot's AETR order by default, PWM scaled by RCn_MIN/MAX/TRIM), the FLTMODE_CH mode switch;
+        0 or 65535 = no override of that channel."""
+        chans = [getattr(msg, f"chan{k}_raw", 0) for k in range(1, 19)]
+        return self.vehicle.set_rc_channels(chans)

@@ -1,9 +1,13 @@
 """The parameter protocol over the controller's one registry.
 
 PARAM_REQUEST_LIST streams every parameter (a bounded number per loop tick, so a download never stalls the
-flight), PARAM_REQUEST_READ answers by name or index, PARAM_SET is validated: a value out of range, not
-finite, or not whole for an integer parameter is refused, the current value echoed and a STATUSTEXT says
-why; an accepted change acts at the next controller tick and is echoed to every peer.
+flight), after the firmware banner (STATUSTEXTs to the asking peer, ArduPilot's ``send_banner``);
+PARAM_REQUEST_READ answers by name or index (by name with param_index 65535, ArduPilot's -1); PARAM_SET
+stores the value as ArduPilot's ``handle_param_set`` does, without checking the documented range, but a
+value that is not finite, not whole for an integer parameter or beyond what its storage type holds
+(int8/int16/int32, float32) is refused (stricter than ArduPilot, on purpose), the current value echoed and a
+STATUSTEXT says why; an accepted change acts at the next controller tick and is echoed to every peer.
+Each parameter's MAVLink type is ``mav_param_type`` (ArduPilot's per parameter: INT8, INT16, INT32, REAL32).
 
 Values travel in the dialect's encoding, advertised in AUTOPILOT_VERSION: ArduPilot's C cast (the float of
 the value) or PX4's byte-wise one (an integer parameter's int32 bytes reinterpreted as the float field).
@@ -33,6 +37,19 @@ log = logging.getLogger("vfc.mavlink")
 PARAMS_PER_TICK = 40   # PARAM_VALUEs sent per bridge pump while a list download runs
 INT_PARAM_TYPES = frozenset({mav.MAV_PARAM_TYPE_UINT8, mav.MAV_PARAM_TYPE_INT8, mav.MAV_PARAM_TYPE_UINT16,
                              mav.MAV_PARAM_TYPE_INT16, mav.MAV_PARAM_TYPE_UINT32, mav.MAV_PARAM_TYPE_INT32})
+
+
+MAV_INT_TYPES = {8: mav.MAV_PARAM_TYPE_INT8, 16: mav.MAV_PARAM_TYPE_INT16, 32: mav.MAV_PARAM_TYPE_INT32}
+NO_INDEX = 65535   # param_index of a PARAM_VALUE not sent by index (ArduPilot's -1 in a uint16)
+
+
+def mav_param_type(spec: ParamSpec) -> int:
+    """The MAV_PARAM_TYPE a parameter travels as: REAL32 for FLOAT, INT8/INT16/INT32 by its storage width
+    (ArduPilot's AP_Int8/AP_Int16/AP_Int32). The one place the type is decided: PARAM_VALUE and every other
+    listing of the parameters (such as ArduPilot's packed parameter file) use it."""
+    if spec.type is ParamType.FLOAT:
+        return mav.MAV_PARAM_TYPE_REAL32
+    return MAV_INT_TYPES[spec.bits]
 
 
 def _param_id(raw: object) -> str:
@@ -148,15 +165,19 @@ class ParamServer:
         alias = self.aliases.get(name)
         return alias.read(self.registry) if alias is not None else self.registry.get(name)
 
-    def value_message(self, name: str) -> mav.MAVLink_param_value_message:
-        """PARAM_VALUE for ``name``, in the dialect's encoding."""
-        reg = self.registry
-        spec = self.spec(name)
-        ptype = mav.MAV_PARAM_TYPE_INT32 if spec.type is ParamType.INT else mav.MAV_PARAM_TYPE_REAL32
+    def index_of(self, name: str) -> int:
+        """param_index of a served name."""
         alias = self._alias_index.get(name)
-        index = reg.index(name) if alias is None else len(reg) + alias
+        return self.registry.index(name) if alias is None else len(self.registry) + alias
+
+    def value_message(self, name: str, by_index: bool = True) -> mav.MAVLink_param_value_message:
+        """PARAM_VALUE for ``name``, in the dialect's encoding; ``by_index`` False: param_index 65535, as
+        ArduPilot answers a read by name and announces a change."""
+        spec = self.spec(name)
+        index = self.index_of(name) if by_index or not self.bridge.dialect.param_echo_no_index else NO_INDEX
         value = encode_value(self.value(name), spec, self.bridge.dialect.bytewise_params)
-        return mav.MAVLink_param_value_message(name.encode("ascii"), value, ptype, self.count(), index)
+        return mav.MAVLink_param_value_message(name.encode("ascii"), value, mav_param_type(spec), self.count(),
+                                               index)
 
     def _partners(self, name: str) -> list[str]:
         """The other names of the parameter ``name`` is (its target, or the aliases standing for it)."""
@@ -169,6 +190,7 @@ class ParamServer:
         """Handle a parameter-protocol message; False if ``msg`` is not one."""
         t = msg.get_type()
         if t == "PARAM_REQUEST_LIST":
+            self.bridge.flavour.send_banner(peer)
             self._downloads.pop(peer, None)   # a repeat restarts it, at the back: O(1), however many run
             self._downloads[peer] = 0
         elif t == "PARAM_REQUEST_READ":
@@ -188,6 +210,8 @@ class ParamServer:
             name = _param_id(msg.param_id)
             if not self.known(name):
                 return
+            self.bridge.send(self.value_message(name, by_index=False), peer)
+            return
         self.bridge.send(self.value_message(name), peer)
 
     def _set(self, msg, peer: Peer) -> None:
@@ -208,13 +232,13 @@ class ParamServer:
             if alias is not None:
                 alias.write(reg, value)
             else:
-                reg.set(name, value)
+                reg.set(name, value, ranged=not self.bridge.dialect.param_set_unranged)
         except (ParamError, OverflowError, ValueError) as err:
             self.bridge.statustext(mav.MAV_SEVERITY_WARNING, f"Param {name} refused: {err}")
-            self.bridge.send(self.value_message(name), peer)
+            self.bridge.send(self.value_message(name, by_index=False), peer)
             return
         for served in (name, *self._partners(name)):
-            self.bridge.broadcast(self.value_message(served))
+            self.bridge.broadcast(self.value_message(served, by_index=False))
 
     def pump(self) -> None:
         """Send the next few PARAM_VALUEs of running list downloads (a peer its link has forgotten, expired or

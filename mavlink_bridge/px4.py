@@ -174,6 +174,41 @@ class Px4Flavour(Flavour):
             return self.requested[0]    # e.g. STABILIZED asked for, MANUAL would be the same mode
         return PX4_MODES[mode]
 
+    def base_mode(self, status: VehicleStatus) -> int:
+        """HEARTBEAT.base_mode from the mode table (GUIDED in the automatic modes, AUTO in a mission)."""
+        return self.bridge.dialect.base_mode(status.mode, status.armed)
+
+    def system_status(self, status: VehicleStatus) -> int:
+        """HEARTBEAT.system_status: EMERGENCY after a crash, CRITICAL in a failsafe while armed, ACTIVE
+        armed, STANDBY disarmed."""
+        if status.crashed:
+            return mav.MAV_STATE_EMERGENCY
+        if status.failsafes and status.armed:
+            return mav.MAV_STATE_CRITICAL
+        return mav.MAV_STATE_ACTIVE if status.armed else mav.MAV_STATE_STANDBY
+
+    def battery_cells(self, voltage: float, cells: int) -> tuple[list[int], int, int]:
+        """BATTERY_STATUS cells as PX4 SITL's: the pack voltage shared out over its cells; a LiPo for all."""
+        per_cell = int(voltage * 1000 / cells)
+        n = min(cells, 10)
+        return [per_cell] * n + [0xFFFF] * (10 - n), mav.MAV_BATTERY_FUNCTION_ALL, mav.MAV_BATTERY_TYPE_LIPO
+
+    def is_my_gcs(self, msg) -> bool:
+        """A ground station's heartbeat: of type GCS, or from SYSID_MYGCS; pilot input is none."""
+        return msg.get_type() == "HEARTBEAT" and (msg.type == mav.MAV_TYPE_GCS or
+                                                  msg.get_srcSystem() == int(self.vehicle.params["SYSID_MYGCS"]))
+
+    def obeys_pilot(self, msg) -> bool:
+        """PX4 takes pilot input from any sender."""
+        return True
+
+    def send_banner(self, peer) -> None:
+        """No banner on PARAM_REQUEST_LIST (that is ArduPilot's)."""
+
+    def handle_set_mode(self, msg, peer) -> None:
+        """The SET_MODE message: the mode is set; no COMMAND_ACK (that is ArduPilot's)."""
+        self.set_mode(msg.custom_mode)
+
     def set_mode(self, custom: int) -> CommandResult:
         """Enter a PX4 mode: OFFBOARD only while setpoints stream; AUTO.TAKEOFF takes off; Hold from OFFBOARD
         stops where the vehicle is."""
@@ -375,6 +410,8 @@ class Px4Flavour(Flavour):
         fc = self.vehicle.fc
         items = fc.mission.items
         if ev.kind == "mission_reached" and 0 <= ev.index < len(items):
+            if items[ev.index].command not in NAV_COMMANDS:
+                return True   # PX4 reports DO items with the NAV item before them (below), not on their own
             self._report_reached(ev.index)
             last = ev.index
             while last + 1 < len(items) and _passed_with(items[last + 1]):

@@ -81,17 +81,9 @@ def _sys_status(c: Context) -> mav.MAVLink_message:
 
 
 def _heartbeat(c: Context) -> mav.MAVLink_message:
-    s, d = c.status, c.dialect
-    if s.crashed:
-        state = mav.MAV_STATE_EMERGENCY
-    elif s.failsafes and s.armed:
-        state = mav.MAV_STATE_CRITICAL
-    elif s.armed:
-        state = mav.MAV_STATE_ACTIVE
-    else:
-        state = mav.MAV_STATE_STANDBY
-    return mav.MAVLink_heartbeat_message(d.vehicle_type, d.autopilot, d.base_mode(s.mode, s.armed),
-                                         c.flavour.custom_mode(s), state, 3)
+    s, d, f = c.status, c.dialect, c.flavour
+    return mav.MAVLink_heartbeat_message(d.vehicle_type, d.autopilot, f.base_mode(s), f.custom_mode(s),
+                                         f.system_status(s), 3)
 
 
 def _system_time(c: Context) -> mav.MAVLink_message:
@@ -163,11 +155,9 @@ def _vfr_hud(c: Context) -> mav.MAVLink_message:
 
 def _battery_status(c: Context) -> mav.MAVLink_message:
     s, sim = c.status, c.sim
-    cells = sim.battery.config.cells
-    per_cell = int(s.battery_voltage * 1000 / cells)
-    volts = [per_cell] * min(cells, 10) + [UINT16_MAX] * (10 - min(cells, 10))
+    volts, function, kind = c.flavour.battery_cells(s.battery_voltage, sim.battery.config.cells)
     return mav.MAVLink_battery_status_message(
-        0, mav.MAV_BATTERY_FUNCTION_ALL, mav.MAV_BATTERY_TYPE_LIPO, INT16_MAX, volts,
+        0, function, kind, INT16_MAX, volts,
         cv.clamp_int(int(s.battery_current * 100), -1, INT16_MAX), int(s.battery_consumed_mah), -1,
         round(s.battery_remaining * 100), 0, mav.MAV_BATTERY_CHARGE_STATE_OK, [0, 0, 0, 0], 0, 0)
 

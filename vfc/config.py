@@ -42,7 +42,7 @@ class ControlConfig:
     spin_arm: float
     spin_min: float
     use_truth: bool
-    arming_check: bool
+    arming_check: int
     disarm_delay: float
     version: int
 
@@ -101,7 +101,7 @@ class ControlConfig:
             spin_arm=p["MOT_SPIN_ARM"],
             spin_min=spin_min,
             use_truth=bool(p["VFC_EST_TRUTH"]),
-            arming_check=bool(p["ARMING_CHECK"]),
+            arming_check=int(p["ARMING_CHECK"]),
             disarm_delay=float(p["DISARM_DELAY"]),
             version=p.version,
         )

@@ -78,6 +78,9 @@ class BatteryMonitor:
     def check(self, fc: FlightController, dt: float) -> None:
         """One failsafe tick."""
         p = fc.params
+        if not int(p["BATT_MONITOR"]):   # no battery monitor: nothing to watch
+            self.low_timer = self.crit_timer = 0.0
+            return
         volt, _, consumed, _ = fc.battery
         remaining = p["BATT_CAPACITY"] - consumed
 

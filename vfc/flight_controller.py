@@ -29,6 +29,7 @@ from vfc.control.position import PositionController, altitude_thrust
 from vfc.guidance import Guidance
 from vfc.mission.items import Fence, Mission
 from vfc.params import ParamRegistry
+from vfc.rc_input import RcInput
 from vfc.types import (
     ACCEPTED,
     ARMABLE_MODES,
@@ -44,6 +45,8 @@ from vfc.types import (
 )
 
 EVENT_BACKLOG = 1000          # events kept for drain_events (listeners see every one as it happens)
+# ARMING_CHECK bits (libraries/AP_Arming/AP_Arming.h, ArmingChecks) of the checks vfc has.
+ARMING_CHECK_ALL, ARMING_CHECK_BARO, ARMING_CHECK_GPS, ARMING_CHECK_INS, ARMING_CHECK_BATTERY = 1, 2, 8, 16, 256
 LAND_DETECT_TIME = 1.0        # s the landed condition must hold (ArduCopter LAND_DETECTOR_TRIGGER_SEC)
 CRASH_ANGLE_ERROR = math.radians(30.0)
 CRASH_TIME = 2.0
@@ -93,6 +96,7 @@ class FlightController:
         self.takeoff_alt = 0.0
         self.pilot: Sticks | None = None
         self.pilot_time = -math.inf
+        self.rc = RcInput()   # RC_CHANNELS_OVERRIDE channels and the FLTMODE_CH mode switch
         self.target = AttitudeTarget(0.0, 0.0, 0.0, 0.0, 0.0)
         self.rotor_commands = (0.0, 0.0, 0.0, 0.0)
         self.events: deque[Event] = deque(maxlen=EVENT_BACKLOG)   # the latest, for drain_events
@@ -171,27 +175,37 @@ class FlightController:
 
     # --- arming -----------------------------------------------------------------------------------------
     def prearm_failures(self) -> list[str]:
-        """Reasons the vehicle may not arm now (empty = armable). Checks as ArduCopter's pre-arm checks."""
-        if not self.cfg.arming_check:
-            return []
+        """Reasons the vehicle may not arm now (empty = armable). Checks as ArduCopter's pre-arm checks,
+        each under its ARMING_CHECK bit (AP_Arming's ArmingChecks: 1 all, 2 barometer, 8 GPS, 16 INS, 256
+        battery; 0 none); landed, no crash, and a position estimate in a mode that needs one are mandatory,
+        whatever ARMING_CHECK says (ArduCopter's ``mandatory_checks``)."""
+        mask = self.cfg.arming_check
+
+        def enabled(bit: int) -> bool:
+            return bool(mask & ARMING_CHECK_ALL or mask & bit)
+
         out = []
-        if not self.est.attitude_ok:
+        if enabled(ARMING_CHECK_INS) and not self.est.attitude_ok:
             out.append("attitude estimate not healthy")
-        if not self.est.altitude_ok:
+        if enabled(ARMING_CHECK_BARO) and not self.est.altitude_ok:
             out.append("altitude estimate not healthy (barometer)")
-        if not self.gps_fix:
-            out.append("need 3D GPS fix")
-        elif not self.est.position_ok:
-            out.append("position estimate not healthy")
+        if enabled(ARMING_CHECK_GPS):
+            if not self.gps_fix:
+                out.append("need 3D GPS fix")
+            elif not self.est.position_ok:
+                out.append("position estimate not healthy")
+        elif self.handler.needs_position and not self.est.position_ok:
+            out.append(f"mode {self.mode.value} requires position")
         if not self.landed:
             out.append("not landed")
-        volt, _, consumed, _ = self.battery
-        arm_volt = self.params["BATT_ARM_VOLT"] or self.params["BATT_LOW_VOLT"]
-        if arm_volt > 0 and volt < arm_volt:
-            out.append(f"battery {volt:.2f} V below {arm_volt:.2f} V")
-        low_mah = self.params["BATT_LOW_MAH"]
-        if low_mah > 0 and self.params["BATT_CAPACITY"] - consumed < low_mah:
-            out.append("battery capacity below BATT_LOW_MAH")
+        if enabled(ARMING_CHECK_BATTERY) and int(self.params["BATT_MONITOR"]):
+            volt, _, consumed, _ = self.battery
+            arm_volt = self.params["BATT_ARM_VOLT"] or self.params["BATT_LOW_VOLT"]
+            if arm_volt > 0 and volt < arm_volt:
+                out.append(f"battery {volt:.2f} V below {arm_volt:.2f} V")
+            low_mah = self.params["BATT_LOW_MAH"]
+            if low_mah > 0 and self.params["BATT_CAPACITY"] - consumed < low_mah:
+                out.append("battery capacity below BATT_LOW_MAH")
         if self.crashed:
             out.append("crash detected; reboot to clear")
         return out
@@ -327,6 +341,7 @@ class FlightController:
         """Navigation loop: mode guidance, position control, land detection, mission progress."""
         self.time = time
         self._refresh_config()
+        self.rc.update_mode_switch(self, time)
         if self.armed and self.landed and not self.taking_off and not self.handler.wants_thrust():
             self._on_ground_idle()
         else:

@@ -79,6 +79,14 @@ class ModeHandler:
     def on_landed(self) -> None:
         """The land detector decided the vehicle has landed."""
 
+    def pause(self) -> CommandResult:
+        """Stop on the track and hold (DO_PAUSE_CONTINUE 0); most modes cannot, as in ArduCopter."""
+        return CommandResult(Result.FAILED, f"mode {self.mode.value} cannot pause")
+
+    def resume(self) -> CommandResult:
+        """Carry on after ``pause`` (DO_PAUSE_CONTINUE 1)."""
+        return CommandResult(Result.FAILED, f"mode {self.mode.value} cannot resume")
+
 
 # --- pilot modes -----------------------------------------------------------------------------------------
 class Stabilize(ModeHandler):
@@ -197,6 +205,8 @@ class Guided(ModeHandler):
         super().__init__(fc)
         self.attitude_target: tuple[float, float, float, float] | None = None
         self.attitude_deadline = 0.0
+        self.paused_target: tuple[float, float, float] | None = None   # the leg's end while paused
+        self.paused = False
 
     def goto(self, target: tuple[float, float, float], yaw: float | None = None) -> CommandResult:
         """Fly to ``target`` (ENU, m) and hold there; optionally turn to ``yaw`` [rad ENU]."""
@@ -204,9 +214,30 @@ class Guided(ModeHandler):
         if not fc.armed or fc.landed:
             return CommandResult(Result.TEMPORARILY_REJECTED, "not flying (take off first)")
         self.attitude_target = None
-        fc.guidance.goto(target)
+        if self.paused:   # ArduCopter keeps a new target while paused and flies it on resume
+            self.paused_target = target
+        else:
+            fc.guidance.goto(target)
         if yaw is not None:
             fc.guidance.face(yaw)
+        return ACCEPTED
+
+    def pause(self) -> CommandResult:
+        """Stop and hold; the target flown to is kept for ``resume`` (ArduCopter's ModeGuided::pause)."""
+        g = self.fc.guidance
+        if not self.paused:
+            self.paused = True
+            self.paused_target = g.leg.end if g.kind == "goto" and g.leg is not None else None
+            g.hold()
+        return ACCEPTED
+
+    def resume(self) -> CommandResult:
+        """Fly on to the target kept by ``pause`` (or just hold if there was none)."""
+        if self.paused:
+            self.paused = False
+            if self.paused_target is not None:
+                self.fc.guidance.goto(self.paused_target)
+            self.paused_target = None
         return ACCEPTED
 
     def velocity(self, vel: tuple[float, float, float], yaw: float | None = None,
@@ -419,6 +450,12 @@ class Auto(ModeHandler):
     def exit(self) -> None:
         self.fc.mission_runner.pause()
 
+    def pause(self) -> CommandResult:
+        return self.fc.mission_runner.pause_on_track()
+
+    def resume(self) -> CommandResult:
+        return self.fc.mission_runner.resume_on_track()
+
     def wants_thrust(self) -> bool:
         return self.fc.mission_runner.wants_takeoff()
 
@@ -467,6 +504,7 @@ class MissionRunner:
         self._rtl = ReturnToLaunch(fc)
         self._lander = Lander(fc)
         self._yaw_condition: float | None = None
+        self.paused = False   # DO_PAUSE_CONTINUE: holding on the track of the current waypoint
 
     def _callbacks(self) -> MissionCallbacks:
         return MissionCallbacks(start_nav=self._start_nav, verify_nav=self._verify_nav,
@@ -494,9 +532,37 @@ class MissionRunner:
 
     def pause(self) -> None:
         """Stop flying the mission (a mode change); it resumes at the same item."""
+        self.paused = False
         self.executor.stop()
         if self._phase == "takeoff":   # the takeoff before the mission: the new mode takes it over
             self._phase = ""
+
+    @property
+    def running(self) -> bool:
+        """Whether the mission is being flown (started, not paused by a mode change, not complete)."""
+        return self.executor.state is MissionState.RUNNING
+
+    def pause_on_track(self) -> CommandResult:
+        """DO_PAUSE_CONTINUE 0 in AUTO, as ArduCopter's ModeAuto::pause: only on the way to a waypoint
+        (FAILED in a takeoff, landing, RTL, loiter, or once the waypoint is reached); stops and holds, the
+        mission does not advance."""
+        item = self.executor.items[self.current] if 0 <= self.current < len(self.executor.items) else None
+        on_leg = (self.executor.state is MissionState.RUNNING and self._phase == "nav" and item is not None
+                  and item.command in (Cmd.NAV_WAYPOINT, Cmd.NAV_SPLINE_WAYPOINT) and self._target is not None
+                  and not self.fc.guidance.leg_done)
+        if not on_leg:
+            return CommandResult(Result.FAILED, "not on the way to a waypoint")
+        self.paused = True
+        self.fc.guidance.hold()
+        return ACCEPTED
+
+    def resume_on_track(self) -> CommandResult:
+        """DO_PAUSE_CONTINUE 1 in AUTO: fly on to the waypoint the pause stopped short of."""
+        if self.paused:
+            self.paused = False
+            if self._target is not None:
+                self._fly_to(self._target)
+        return ACCEPTED
 
     def set_current(self, index: int) -> bool:
         """MISSION_SET_CURRENT: make ``index`` the current item."""
@@ -538,7 +604,7 @@ class MissionRunner:
                 return
             self._phase = ""
             ex.start(fc.time)
-        if ex.state is MissionState.RUNNING:
+        if ex.state is MissionState.RUNNING and not self.paused:
             ex.update(fc.time)
         if self._phase == "rtl":
             self._rtl.update(dt)
@@ -581,6 +647,7 @@ class MissionRunner:
     # --- executor callbacks -----------------------------------------------------------------------------
     def _start_nav(self, index: int, item: MissionItem) -> None:
         fc = self.fc
+        self.paused = False
         self._phase = "nav"
         self._hold_until = None
         self._yaw_condition = None   # a CONDITION_YAW dropped by the last NAV item must not carry over

@@ -137,6 +137,10 @@ class ParamSpec:
         per_airframe: airframe name -> default override; a dict is accepted and stored as a sorted tuple of
             (name, value) pairs so the spec stays hashable.
         reboot_required: the owner reads it only at start-up.
+        bits: storage width of an INT parameter, 8, 16 or 32 (ArduPilot's AP_Int8 / AP_Int16 / AP_Int32; a
+            ground station sees it as MAV_PARAM_TYPE_INT8 / INT16 / INT32); 32 for FLOAT.
+        compat: accepted for compatibility only: stored and served so ground stations find it, read by
+            nothing that flies (``vfc params`` says so).
     """
 
     name: str
@@ -148,18 +152,22 @@ class ParamSpec:
     type: ParamType = ParamType.FLOAT
     per_airframe: tuple[tuple[str, Value], ...] | None = None
     reboot_required: bool = False
+    bits: int = 32
+    compat: bool = False
 
     def __post_init__(self) -> None:
         check_name(self.name)
         if not isinstance(self.type, ParamType):
             raise ValueError(f"parameter {self.name}: type must be a ParamType, got {self.type!r}")
+        if self.bits not in (8, 16, 32) or (self.type is ParamType.FLOAT and self.bits != 32):
+            raise ValueError(f"parameter {self.name}: bits {self.bits!r} must be 8, 16 or 32 (32 for FLOAT)")
         for label in ("min", "max"):
             bound = getattr(self, label)
             if not _is_number(bound) or not math.isfinite(bound):
                 raise ValueError(f"parameter {self.name}: {label} {bound!r} is not a finite number")
-            if self.type is ParamType.INT and not (float(bound).is_integer()
-                                                   and _INT32_MIN <= bound <= _INT32_MAX):
-                raise ValueError(f"parameter {self.name}: {label} {bound!r} is not an int32")
+            low, high = self.storage_range
+            if self.type is ParamType.INT and not (float(bound).is_integer() and low <= bound <= high):
+                raise ValueError(f"parameter {self.name}: {label} {bound!r} is not an int{self.bits}")
             if self.type is ParamType.FLOAT and abs(bound) > _FLOAT32_MAX:
                 raise ValueError(f"parameter {self.name}: {label} {bound!r} is outside float32's range")
         if self.min > self.max:
@@ -174,6 +182,13 @@ class ParamSpec:
             _coerce(self, value, f"default for airframe {airframe!r}")
         _coerce(self, self.default, "default")
 
+    @property
+    def storage_range(self) -> tuple[Value, Value]:
+        """The values the storage type can hold: the signed range of an int8/int16/int32, float32's."""
+        if self.type is ParamType.FLOAT:
+            return -_FLOAT32_MAX, _FLOAT32_MAX
+        return -(2 ** (self.bits - 1)), 2 ** (self.bits - 1) - 1
+
     def default_for(self, airframe: str | None) -> Value:
         """The default for ``airframe`` (its override if it has one), coerced to the stored type."""
         for name, value in self.per_airframe or ():
@@ -182,8 +197,9 @@ class ParamSpec:
         return _coerce(self, self.default)
 
 
-def _coerce(spec: ParamSpec, value: object, what: str = "") -> Value:
-    """The value stored for ``value`` under ``spec``, or the ParamError saying why it is invalid."""
+def _coerce(spec: ParamSpec, value: object, what: str = "", ranged: bool = True) -> Value:
+    """The value stored for ``value`` under ``spec``, or the ParamError saying why it is invalid (outside
+    [min, max]; with ``ranged`` False only outside what the storage type holds)."""
     label = f"{spec.name} ({what})" if what else spec.name
     if not _is_number(value):
         kind = "a bool" if isinstance(value, bool) or type(value).__name__ == "bool_" else \
@@ -199,16 +215,18 @@ def _coerce(spec: ParamSpec, value: object, what: str = "") -> Value:
             stored = int(as_float)
         else:
             raise ParamTypeError(label, value, "is not an integer (INT parameter)")
-        if not spec.min <= stored <= spec.max:
-            raise ParamRangeError(label, stored, spec.min, spec.max, spec.units)
+        low, high = (spec.min, spec.max) if ranged else spec.storage_range
+        if not low <= stored <= high:
+            raise ParamRangeError(label, stored, low, high, spec.units)
         return stored
-    low, high = to_float32(float(spec.min)), to_float32(float(spec.max))
+    low, high = (to_float32(float(spec.min)), to_float32(float(spec.max))) if ranged else spec.storage_range
     try:
         stored_f = to_float32(as_float)
     except OverflowError:  # beyond float32, hence beyond the (float32) bounds
         stored_f = as_float
     if not low <= stored_f <= high:
-        raise ParamRangeError(label, value, spec.min, spec.max, spec.units)  # type: ignore[arg-type]
+        raise ParamRangeError(label, value, *((spec.min, spec.max) if ranged else (low, high)),  # type: ignore[arg-type]
+                              spec.units)
     return stored_f
 
 
@@ -286,16 +304,18 @@ class ParamRegistry:
         """The value ``set(name, value)`` would store, without storing it (ParamError if invalid)."""
         return _coerce(self._spec_or_raise(name), value)
 
-    def set(self, name: str, value: object) -> Value:
-        """Store ``value`` (range- and type-checked, float32-rounded) and return what was stored."""
-        return self.update({name: value})[name]
+    def set(self, name: str, value: object, ranged: bool = True) -> Value:
+        """Store ``value`` (range- and type-checked, float32-rounded) and return what was stored. With
+        ``ranged`` False the value may lie outside [min, max], as ArduPilot's PARAM_SET stores it, but not
+        outside what the storage type holds, and it must still be a finite number (a whole one for INT)."""
+        return self.update({name: value}, ranged)[name]
 
-    def update(self, values: Mapping[str, object]) -> dict[str, Value]:
+    def update(self, values: Mapping[str, object], ranged: bool = True) -> dict[str, Value]:
         """Set several parameters atomically: all are checked first, then all stored, then listeners run.
 
         Returns name -> stored value. Raises the first ParamError (nothing stored) if any value is invalid.
         """
-        stored = {name: self.check(name, value) for name, value in values.items()}
+        stored = {name: _coerce(self._spec_or_raise(name), value, ranged=ranged) for name, value in values.items()}
         changes = []
         for name, new in stored.items():
             old = self._values[name]

@@ -8,6 +8,7 @@ A narrow command API in the controller's terms (ENU metres, radians, SI) where e
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 from vfc import modes
@@ -162,6 +163,19 @@ class Vehicle:
         self.fc.set_sticks(sticks)
         return ACCEPTED
 
+    def set_rc_channels(self, pwms: Sequence[int]) -> CommandResult:
+        """RC channels 1.. from a ground station (RC_CHANNELS_OVERRIDE): a PWM in 800..2200 overrides its
+        channel (0 and 65535 do not). The channels RCMAP_* names make the sticks (``vfc.rc_input``), channel
+        FLTMODE_CH is the mode switch. DENIED when no channel is overridden."""
+        fc = self.fc
+        if not any(800 <= pwm <= 2200 for pwm in pwms):
+            return CommandResult(Result.DENIED, "no channel overridden")
+        fc.rc.override(pwms, fc.time)
+        sticks = fc.rc.sticks(fc, fc.pilot or Sticks(throttle=0.0), fc.time)
+        if sticks is not None:
+            fc.set_sticks(sticks)
+        return ACCEPTED
+
     def set_speed(self, speed: float, kind: int = 1) -> CommandResult:
         """Change the speed of waypoint legs [m/s] (DO_CHANGE_SPEED): horizontal (``kind`` 0 or 1), climb (2)
         or descent (3); -2 restores the parameter's speed. At most the speed a mission's DO_CHANGE_SPEED may
@@ -216,6 +230,23 @@ class Vehicle:
             return CommandResult(Result.DENIED, f"item {first} out of range")
         fc.mission_runner.set_current(first)
         return fc.set_mode(Mode.AUTO)
+
+    def resume_mission(self) -> CommandResult:
+        """MISSION_START as ArduCopter's: switch to AUTO and start the mission, or resume it where it
+        stopped (from the first item once it was complete)."""
+        fc = self.fc
+        r = fc.set_mode(Mode.AUTO)
+        if r.ok and not fc.mission_runner.running:
+            fc.mission_runner.start()
+        return r
+
+    def pause(self) -> CommandResult:
+        """Stop on the track and hold (AUTO on the way to a waypoint, GUIDED); DO_PAUSE_CONTINUE 0."""
+        return self.fc.handler.pause()
+
+    def resume(self) -> CommandResult:
+        """Carry on after ``pause``; DO_PAUSE_CONTINUE 1."""
+        return self.fc.handler.resume()
 
     def set_mission_current(self, index: int) -> CommandResult:
         """Make mission item ``index`` current."""

@@ -301,7 +301,7 @@ def scripted_flight(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Script
     gcs = GcsHeartbeat(client)
     try:
         v = launcher.start(mavlink=[f"udpout:127.0.0.1:{port}"], speedup=SPEEDUP,
-                           params={"FS_GCS_TIMEOUT": FS_GCS_TIMEOUT}, args=["--seed", "7"])
+                           params={"FS_GCS_ENABLE": 1, "FS_GCS_TIMEOUT": FS_GCS_TIMEOUT}, args=["--seed", "7"])
         wait_until(lambda: client.last("HEARTBEAT", v.sysid), 10, "a HEARTBEAT", v.describe)
         client.conn.target_system, client.conn.target_component = v.sysid, 1
         mav = client.mavlink

@@ -58,9 +58,22 @@ def test_gcs_failsafe(kit, mode, enable, action):
 
 
 def test_gcs_failsafe_not_before_a_heartbeat_was_heard(kit):
-    """No heartbeat ever: 20 s in GUIDED raise no failsafe and keep the mode."""
-    f = kit.Flight()
+    """No heartbeat ever (FS_GCS_ENABLE 1, RTL): 20 s in GUIDED raise no failsafe and keep the mode."""
+    f = kit.Flight(params={"FS_GCS_ENABLE": 1})
     f.takeoff(10.0)
+    f.run(20.0)
+    assert f.fc.mode is Mode.GUIDED and not f.texts("failsafe"), f.texts()
+
+
+def test_gcs_failsafe_off_by_default_as_arducopter(kit):
+    """ArduCopter's FS_GCS_ENABLE defaults to 0, disabled (ArduCopter/Parameters.cpp: ``GSCALAR(failsafe_gcs,
+    "FS_GCS_ENABLE", FS_GCS_DISABLED)``): a script that sent one heartbeat, took off in GUIDED and fell silent
+    flies on; 20 s (4 FS_GCS_TIMEOUTs) later no failsafe, still GUIDED."""
+    f = kit.Flight()
+    assert f.vehicle.params["FS_GCS_ENABLE"] == 0
+    f.gcs_connected = True
+    f.takeoff(10.0)
+    f.gcs_connected = False
     f.run(20.0)
     assert f.fc.mode is Mode.GUIDED and not f.texts("failsafe"), f.texts()
 

@@ -54,7 +54,7 @@ HOME_ARG = ",".join(f"{v}" for v in HOME)
 TAKEOFF_ALT = 10.0                                  # m above home
 SQUARE = ((20.0, 0.0), (20.0, 20.0), (0.0, 20.0), (0.0, 0.0))   # (north, east) m from home
 # A shorter return than the defaults (15 m, 5 s hover) keeps the flight brief; nothing else is changed.
-PARAMS = {"RTL_ALT": 1000, "RTL_LOIT_TIME": 1000}
+PARAMS = {"RTL_ALT": 1000, "RTL_LOIT_TIME": 1000, "FS_GCS_ENABLE": 1}   # the GCS failsafe on (default 0)
 TRUTH_RATE = 50.0                                   # Hz of simulated time: HIL_STATE_QUATERNION (the truth)
 TELEMETRY_RATE = 10.0                               # Hz of simulated time: the position and attitude compared
 FS_GCS_TIMEOUT = 5.0                                # the vehicle's default [s]

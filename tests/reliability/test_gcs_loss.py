@@ -5,9 +5,9 @@ GIVEN ``vfc run`` with FS_GCS_TIMEOUT 3 s, a pymavlink ground station behind the
 at 1 Hz, as QGroundControl and MAVSDK send them) and a passive observer on a second, direct link,
 WHEN the proxy drops everything both ways,
 THEN the configured failsafe fires FS_GCS_TIMEOUT of wall time after the last heartbeat that got through
-(within 20 %, at both speedups): RTL with FS_GCS_ENABLE 1 (the default), LAND with 5; once the link is back
-(heartbeats heard again: "GCS Failsafe Cleared") the vehicle stays in RTL/LAND; only an explicit mode change
-from the ground station gives it back control.
+(within 20 %, at both speedups): RTL with FS_GCS_ENABLE 1 (set: ArduCopter's default is 0), LAND with 5;
+once the link is back (heartbeats heard again: "GCS Failsafe Cleared") the vehicle stays in RTL/LAND; only
+an explicit mode change from the ground station gives it back control.
 """
 
 from __future__ import annotations

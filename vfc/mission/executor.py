@@ -13,6 +13,16 @@ The executor knows no vehicle and no MAVLink. It walks the mission and calls bac
   the mission starts. DO items after the last NAV item run when it completes, up to the first CONDITION;
 * DO_JUMP is followed when the navigation pointer reaches it, with its repeat count (-1 = for ever).
 
+``on_reached(index)`` is the one report of progress (MISSION_ITEM_REACHED and ``vfc fly``'s items_reached
+both come from it), with ArduCopter's rule: a NAV item when it is verified; a CONDITION item when its
+condition is met; a DO item when it has run, except the ones AP_Mission completes itself without asking the
+vehicle (``SELF_VERIFIED_DO_COMMANDS``: servo, relay, camera trigger, gimbal), which ArduCopter never
+reports. ArduCopter reports the others from ``ModeAuto::verify_command`` (ArduCopter/mode_auto.cpp: "do
+commands (always return true)", then ``send_mission_item_reached_message``); AP_Mission's own
+``verify_command`` (libraries/AP_Mission/AP_Mission.cpp) returns true for the self-verified ones before
+the vehicle sees them. The DO items run after the last NAV item are not reported: ArduPilot's mission
+is complete by then and verifies nothing more.
+
 Indices are vfc mission indices (0 = first item; home is not an item).
 """
 
@@ -29,6 +39,17 @@ NAV_COMMANDS = frozenset({
     Cmd.NAV_LOITER_UNLIM, Cmd.NAV_LOITER_TIME, Cmd.NAV_LOITER_TURNS, Cmd.NAV_DELAY,
 })
 CONDITION_COMMANDS = frozenset({Cmd.CONDITION_DELAY, Cmd.CONDITION_DISTANCE, Cmd.CONDITION_YAW})
+SELF_VERIFIED_DO_COMMANDS = frozenset({
+    Cmd.DO_SET_SERVO, Cmd.DO_SET_RELAY, Cmd.DO_REPEAT_SERVO, Cmd.DO_REPEAT_RELAY, Cmd.DO_DIGICAM_CONFIGURE,
+    Cmd.DO_DIGICAM_CONTROL, Cmd.DO_SET_CAM_TRIGG_DIST, Cmd.DO_GIMBAL_MANAGER_PITCHYAW,
+})
+"""DO items AP_Mission::verify_command completes without the vehicle: never reported reached."""
+
+
+def reported_when_done(command: int) -> bool:
+    """Whether ArduCopter reports an item of this command reached once it is complete (see the module
+    docstring; DO_JUMP is never an item that completes)."""
+    return command != Cmd.DO_JUMP and command not in SELF_VERIFIED_DO_COMMANDS
 
 
 class MissionState(enum.Enum):
@@ -200,6 +221,8 @@ class MissionExecutor:
             else:
                 self.cb.do_command(index, item)
             self._do_pos += 1
+            if reported_when_done(item.command):
+                self.cb.on_reached(index)
 
     def _finish(self) -> None:
         self.state = MissionState.COMPLETE
