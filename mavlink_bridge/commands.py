@@ -214,7 +214,8 @@ class CommandHandler:
             heading = fc.guidance.ref.yaw - sign * math.radians(angle)
         else:
             heading = cv.yaw_enu_from_ned(math.radians(angle))
-        return self.vehicle.set_yaw(cv.wrap_pi(heading))
+        self.vehicle.set_yaw(cv.wrap_pi(heading))   # acts where the mode flies the yaw (flying, GUIDED/AUTO)
+        return CommandResult(Result.ACCEPTED)       # ArduCopter accepts a valid CONDITION_YAW in any mode
 
     def _set_home(self, c: Command, peer: Peer) -> CommandResult:
         if c.params[0] == 1:

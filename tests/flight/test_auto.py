@@ -57,7 +57,10 @@ MISSION = Mission((
     at(Cmd.NAV_WAYPOINT, *D),                                 # 14
     MissionItem(Cmd.NAV_LAND, REL),                           # 15 land here
 ))
-EXPECTED_ORDER = [0, 1, 3, 1, 3, 6, 8, 11, 14, 15]
+# ArduCopter reports (MISSION_ITEM_REACHED) the NAV items, the CONDITION items and the DO items its
+# ModeAuto::verify_command completes (DO_CHANGE_SPEED 5, 7), not those AP_Mission completes itself (servo 2,
+# camera 10, relay 13): ArduCopter/mode_auto.cpp, libraries/AP_Mission/AP_Mission.cpp verify_command.
+EXPECTED_ORDER = [0, 1, 3, 1, 3, 5, 6, 7, 8, 9, 11, 12, 14, 15]
 PAUSE = 3.0   # s in LOITER during the second A -> B leg
 
 
@@ -100,8 +103,9 @@ def _payload(f, index: int) -> list[float]:
 
 
 def test_auto_flies_the_items_in_order_with_the_jump(auto_flight):
-    """Items reached 0, 1, 3, 1, 3 (DO_JUMP back to 1, repeat 1), 6, 8, 11, 14, 15; mission complete,
-    landed and disarmed, no crash."""
+    """Items reached 0, 1, 3, 1, 3 (DO_JUMP back to 1, repeat 1), 5, 6, 7, 8, 9, 11, 12, 14, 15 (the DO_CHANGE_SPEED,
+    CONDITION_DELAY and CONDITION_YAW items too, as ArduCopter reports them; not the servo, camera and
+    relay); mission complete, landed and disarmed, no crash."""
     f = auto_flight["f"]
     order = [e.index for e in f.events if e.kind == "mission_reached"]
     assert order == EXPECTED_ORDER, order
@@ -205,7 +209,8 @@ LOCAL = Frame.LOCAL_ENU
 
 def test_auto_mission_with_a_do_item_before_the_takeoff_takes_off(kit):
     """A mission whose first item is a DO item (DO_CHANGE_SPEED 3 m/s, as ground stations often put first)
-    starts from the ground: the takeoff (item 1) and the waypoint 10 m east are reached, the speed event
+    starts from the ground: the speed change (reported reached while the takeoff flies, as ArduCopter's
+    verify_command completes it), the takeoff (item 1) and the waypoint 10 m east are reached, the speed event
     carries index 0."""
     mission = Mission((do(Cmd.DO_CHANGE_SPEED, 1, 3.0, -1), MissionItem(Cmd.NAV_TAKEOFF, LOCAL, z=5.0),
                        MissionItem(Cmd.NAV_WAYPOINT, LOCAL, x=10.0, y=0.0, z=5.0), MissionItem(Cmd.NAV_LAND, LOCAL)))
@@ -214,7 +219,7 @@ def test_auto_mission_with_a_do_item_before_the_takeoff_takes_off(kit):
     for result in (f.vehicle.upload_mission(mission), f.vehicle.set_mode(Mode.AUTO), f.vehicle.arm()):
         assert result.ok, result.reason
     f.run_until(lambda: f.event("Reached command #2") is not None, 30.0, "waypoint reached")
-    assert [e.index for e in f.events if e.kind == "mission_reached"] == [1, 2]
+    assert [e.index for e in f.events if e.kind == "mission_reached"] == [0, 1, 2]   # the DO item too (ArduCopter)
     assert [e.index for e in f.events if e.text == "Mission: speed 3.0 m/s"] == [0]
 
 

@@ -242,7 +242,10 @@ def test_message_interval_changes_the_rate(launch_vehicle, mavlink_client, proto
 
 def test_every_command_gets_the_right_ack(launch_vehicle, mavlink_client, protocol_kit):
     """Must-show 6: each command of the issue, and an unknown one, answered by exactly one COMMAND_ACK
-    with the result an ArduCopter gives in that state."""
+    with the result an ArduCopter gives in that state (ArduCopter/GCS_MAVLink_Copter.cpp: a refused mode
+    change, takeoff, arm or disarm is FAILED, bad parameters DENIED; GCS_Common.cpp ``_set_mode_common``,
+    ``handle_command_request_message``: an unknown message FAILED; arm/disarm with param1 not 0/1
+    UNSUPPORTED)."""
     kit = protocol_kit
     v, c = _connect(launch_vehicle, mavlink_client, kit, speedup=5)
     mav = _mav(c)
@@ -255,23 +258,24 @@ def test_every_command_gets_the_right_ack(launch_vehicle, mavlink_client, protoc
         return a.result
 
     # On the ground, disarmed, in STABILIZE.
-    assert ack(R.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 10) == R.MAV_RESULT_DENIED       # not GUIDED
-    assert ack(R.MAV_CMD_MISSION_START) == R.MAV_RESULT_DENIED                          # no mission
-    assert ack(R.MAV_CMD_DO_SET_MODE, 1, 99) == R.MAV_RESULT_DENIED                       # no mode 99
+    assert ack(R.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 10) == R.MAV_RESULT_FAILED       # not GUIDED
+    assert ack(R.MAV_CMD_MISSION_START) == R.MAV_RESULT_FAILED                          # no mission
+    assert ack(R.MAV_CMD_DO_SET_MODE, 1, 99) == R.MAV_RESULT_FAILED                       # no mode 99
     assert ack(R.MAV_CMD_DO_SET_MODE, 0, 4) == R.MAV_RESULT_DENIED                        # no custom flag
-    assert ack(R.MAV_CMD_COMPONENT_ARM_DISARM, 7) == R.MAV_RESULT_DENIED                  # param1 not 0/1
+    assert ack(R.MAV_CMD_COMPONENT_ARM_DISARM, 7) == R.MAV_RESULT_UNSUPPORTED             # param1 not 0/1
     assert ack(R.MAV_CMD_REQUEST_MESSAGE, R.MAVLINK_MSG_ID_AUTOPILOT_VERSION) == R.MAV_RESULT_ACCEPTED
     assert ack(R.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, 1) == R.MAV_RESULT_ACCEPTED
     ver = kit.wait_until(lambda: c.last("AUTOPILOT_VERSION", v.sysid), 3, "AUTOPILOT_VERSION")
     assert ver.capabilities & R.MAV_PROTOCOL_CAPABILITY_MISSION_INT and ver.flight_sw_version > 0
-    assert ack(R.MAV_CMD_REQUEST_MESSAGE, 9999) == R.MAV_RESULT_UNSUPPORTED
+    assert ack(R.MAV_CMD_REQUEST_MESSAGE, 9999) == R.MAV_RESULT_FAILED
     assert ack(R.MAV_CMD_DO_FENCE_ENABLE, 1) == R.MAV_RESULT_ACCEPTED
     assert ack(R.MAV_CMD_DO_FENCE_ENABLE, 0) == R.MAV_RESULT_ACCEPTED
     assert ack(R.MAV_CMD_DO_SET_HOME, 1) == R.MAV_RESULT_ACCEPTED
     assert ack(R.MAV_CMD_DO_SET_HOME, 0, 0, 0, 0, 91.0, 0, 0) == R.MAV_RESULT_DENIED     # latitude 91
     assert ack(R.MAV_CMD_DO_CHANGE_SPEED, 1, 4.0) == R.MAV_RESULT_ACCEPTED
     assert ack(R.MAV_CMD_DO_CHANGE_SPEED, 1, -5.0) == R.MAV_RESULT_DENIED
-    assert ack(R.MAV_CMD_CONDITION_YAW, 90, 0, 1, 0) == R.MAV_RESULT_TEMPORARILY_REJECTED  # not flying
+    assert ack(R.MAV_CMD_CONDITION_YAW, 90, 0, 1, 0) == R.MAV_RESULT_ACCEPTED     # valid: accepted in any mode
+    assert ack(R.MAV_CMD_CONDITION_YAW, 400, 0, 1, 0) == R.MAV_RESULT_FAILED      # angle outside [0, 360]
     assert ack(R.MAV_CMD_DO_SET_MISSION_CURRENT, 3) == R.MAV_RESULT_DENIED                # no mission
     assert ack(31999) == R.MAV_RESULT_UNSUPPORTED                                          # unknown command
     assert ack(R.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN, 2) == R.MAV_RESULT_UNSUPPORTED        # shutdown
@@ -281,8 +285,8 @@ def test_every_command_gets_the_right_ack(launch_vehicle, mavlink_client, protoc
     assert ack(R.MAV_CMD_COMPONENT_ARM_DISARM, 1) == R.MAV_RESULT_ACCEPTED
     assert ack(R.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 8) == R.MAV_RESULT_ACCEPTED
     kit.wait_until(lambda: c.relative_alt(v.sysid) > 7.0, 60, "8 m")
-    assert ack(R.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 8) == R.MAV_RESULT_DENIED          # already flying
-    assert ack(R.MAV_CMD_COMPONENT_ARM_DISARM, 0) == R.MAV_RESULT_DENIED                   # in the air
+    assert ack(R.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 8) == R.MAV_RESULT_FAILED          # already flying
+    assert ack(R.MAV_CMD_COMPONENT_ARM_DISARM, 0) == R.MAV_RESULT_FAILED                   # in the air
     assert ack(R.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN, 1) == R.MAV_RESULT_DENIED              # armed
     assert ack(R.MAV_CMD_CONDITION_YAW, 90, 30, 1, 0) == R.MAV_RESULT_ACCEPTED
     lat = HOME[0] + 10 / 111_000
@@ -295,7 +299,7 @@ def test_every_command_gets_the_right_ack(launch_vehicle, mavlink_client, protoc
     assert ack(R.MAV_CMD_NAV_LAND) == R.MAV_RESULT_ACCEPTED
     kit.wait_until(lambda: _mode(c, v.sysid) == "LAND", 5, "LAND")
     kit.wait_until(lambda: c.armed(v.sysid) is False, 90, "disarm on touchdown", v.describe)
-    assert ack(R.MAV_CMD_COMPONENT_ARM_DISARM, 1) == R.MAV_RESULT_DENIED                   # LAND: not armable
+    assert ack(R.MAV_CMD_COMPONENT_ARM_DISARM, 1) == R.MAV_RESULT_FAILED                   # LAND: not armable
     assert ack(R.MAV_CMD_COMPONENT_ARM_DISARM, 0, 21196) == R.MAV_RESULT_ACCEPTED          # (already) disarmed
     # A reboot: the vehicle restarts (time_boot_ms back near 0, STABILIZE again).
     t_before = c.last("SYSTEM_TIME", v.sysid).time_boot_ms
