@@ -7,8 +7,6 @@ from __future__ import annotations
 
 import math
 
-import pytest
-
 from vfc.types import Mode, Result
 
 # FLTMODE1..6 as ArduCopter mode numbers: LOITER, ALT_HOLD, GUIDED, BRAKE, POSHOLD, RTL (all fly with the

@@ -168,7 +168,7 @@ def test_retried_takeoff_runs_once(launch_vehicle, mavlink_client, protocol_kit,
     proxy.set(uplink=CLEAN)
     t1 = time.monotonic()
     ack = gcs.command(mav.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 10.0)
-    assert ack is not None and ack.result == mav.MAV_RESULT_DENIED, ack
+    assert ack is not None and ack.result == mav.MAV_RESULT_FAILED, ack   # ArduCopter: do_user_takeoff false
     protocol_kit.wait_until(lambda: [m for m in watcher.messages("STATUSTEXT", v.sysid, t1)
                                      if "already flying" in m.text], 5, "the refusal of a second takeoff")
 
