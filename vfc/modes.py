@@ -471,6 +471,10 @@ class Auto(ModeHandler):
     def on_landed(self) -> None:
         runner = self.fc.mission_runner
         if runner.landing:
+            # The landing item is verified at touchdown, before the disarm: ArduCopter's verify_RTL completes
+            # on landing at ground idle (ArduCopter/mode_auto.cpp), and then the mission ends and disarms.
+            if runner.running:
+                runner.executor.update(self.fc.time)
             self.fc.disarm(reason="landed")
 
 
