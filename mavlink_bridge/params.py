@@ -52,6 +52,11 @@ def mav_param_type(spec: ParamSpec) -> int:
     return MAV_INT_TYPES[spec.bits]
 
 
+def param_type_name(spec: ParamSpec) -> str:
+    """``mav_param_type`` as text: INT8, INT16, INT32 or REAL32."""
+    return mav.enums["MAV_PARAM_TYPE"][mav_param_type(spec)].name.removeprefix("MAV_PARAM_TYPE_")
+
+
 def _param_id(raw: object) -> str:
     """The name from a PARAM_* message's param_id (bytes or str, NUL-padded)."""
     if isinstance(raw, bytes):

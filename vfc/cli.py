@@ -234,14 +234,16 @@ def _cmd_airframes(_args: argparse.Namespace) -> int:
 
 
 def _cmd_params(args: argparse.Namespace) -> int:
+    from mavlink_bridge.params import param_type_name
     from vfc.sitl import parameter_specs
 
     reg = ParamRegistry(parameter_specs(), airframe=args.airframe)
     for name in reg.names():
         spec = reg.spec(name)
         units = f" [{spec.units}]" if spec.units else ""
-        print(f"{name:16s} {format_value(reg.get(name)):>12s}{units:10s} {spec.description} "
-              f"(range {format_value(spec.min)} .. {format_value(spec.max)})")
+        role = "compat" if spec.compat else "acts"   # compatibility only, or what it changes (the description)
+        print(f"{name:16s} {format_value(reg.get(name)):>12s}{units:10s} {param_type_name(spec):6s} {role:6s} "
+              f"{spec.description} (range {format_value(spec.min)} .. {format_value(spec.max)})")
     return 0
 
 

@@ -136,10 +136,11 @@ RADIO = (
     _spec("RCMAP_THROTTLE", 3, 1, 16, "", "RC channel of throttle", I8),
     _spec("RCMAP_YAW", 4, 1, 16, "", "RC channel of yaw", I8),
     *(spec for ch in range(1, 17) for spec in (
-        _spec(f"RC{ch}_MIN", 1000, 800, 2200, "PWM", f"RC channel {ch} lowest PWM (stick low)", I16),
-        _spec(f"RC{ch}_MAX", 2000, 800, 2200, "PWM", f"RC channel {ch} highest PWM (stick high)", I16),
-        _spec(f"RC{ch}_TRIM", 1500, 800, 2200, "PWM", f"RC channel {ch} centre PWM", I16),
-        _spec(f"RC{ch}_REVERSED", 0, 0, 1, "", f"RC channel {ch} reversed", I8),
+        _spec(f"RC{ch}_MIN", 1000, 800, 2200, "PWM", f"RC channel {ch} PWM of the stick low, for the sticks of "
+              "an override (1000, SITL's: ArduCopter's 1100 would read as not calibrated)", I16),
+        _spec(f"RC{ch}_MAX", 2000, 800, 2200, "PWM", f"RC channel {ch} PWM of the stick high (2000, SITL's)", I16),
+        _spec(f"RC{ch}_TRIM", 1500, 800, 2200, "PWM", f"RC channel {ch} PWM of the stick centred", I16),
+        _spec(f"RC{ch}_REVERSED", 0, 0, 1, "", f"RC channel {ch} reversed (its stick reads the other way)", I8),
         _spec(f"RC{ch}_DZ", 0, 0, 200, "PWM", f"RC channel {ch} dead zone around the centre (compatibility "
               "only)", I16, compat=True),
         _spec(f"RC{ch}_OPTION", 0, 0, 0, "", f"RC channel {ch} auxiliary function (compatibility only; 0 = none)",

@@ -30,9 +30,10 @@ from vfc.vehicle import Vehicle
 
 # Simulation-side parameters, as ArduPilot SITL names them: faults and weather a test can inject.
 SIM_PARAMS = (
-    ParamSpec("SIM_GPS_DISABLE", 0, 0, 1, "", "1 = the GPS stops sending (GPS loss)", ParamType.INT),
-    ParamSpec("SIM_BARO_DISABLE", 0, 0, 1, "", "1 = the barometer stops sending", ParamType.INT),
-    ParamSpec("SIM_ENGINE_FAIL", -1, -1, 3, "", "Motor (0-3) that loses thrust; -1 = none", ParamType.INT),
+    ParamSpec("SIM_GPS_DISABLE", 0, 0, 1, "", "1 = the GPS stops sending (GPS loss)", ParamType.INT, bits=8),
+    ParamSpec("SIM_BARO_DISABLE", 0, 0, 1, "", "1 = the barometer stops sending", ParamType.INT, bits=8),
+    ParamSpec("SIM_ENGINE_FAIL", -1, -1, 3, "", "Motor (0-3) that loses thrust; -1 = none", ParamType.INT,
+              bits=8),
     ParamSpec("SIM_ENGINE_MUL", 1.0, 0.0, 1.0, "", "Thrust multiplier of the SIM_ENGINE_FAIL motor"),
     ParamSpec("SIM_WIND_SPD", 0.0, 0.0, 40.0, "m/s", "Steady wind speed"),
     ParamSpec("SIM_WIND_DIR", 0.0, 0.0, 360.0, "deg", "Direction the wind blows from (0 = north)"),

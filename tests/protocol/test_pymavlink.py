@@ -163,8 +163,8 @@ def test_fly_like_an_arducopter_script(launch_vehicle, mavlink_client, protocol_
 
 
 def test_parameters(launch_vehicle, mavlink_client, protocol_kit):
-    """Must-show 4: the full download has the registry's count; a bad set is refused with the old value
-    echoed and a STATUSTEXT; a good set changes the flight: WPNAV_SPEED 2 -> 6 m/s changes the measured
+    """Must-show 4: the full download has the registry's count; a bad (infinite) set is refused with the old
+    value echoed and a STATUSTEXT; a good set changes the flight: WPNAV_SPEED 2 -> 6 m/s changes the measured
     cruise ground speed (median of the faster half of a 60 m leg) to within 15% of the set speed."""
     kit = protocol_kit
     v, c = _connect(launch_vehicle, mavlink_client, kit, params={"VFC_EST_TRUTH": 1})
@@ -179,10 +179,10 @@ def test_parameters(launch_vehicle, mavlink_client, protocol_kit):
     assert counts == {len(parameter_specs())} and "WPNAV_SPEED" in names
 
     t1 = time.monotonic()
-    c.send(lambda m: m.param_set_send(v.sysid, 1, b"WPNAV_SPEED", 99999.0, mav.MAV_PARAM_TYPE_REAL32))
+    c.send(lambda m: m.param_set_send(v.sysid, 1, b"WPNAV_SPEED", math.inf, mav.MAV_PARAM_TYPE_REAL32))
     echo = kit.wait_until(lambda: [p for p in c.messages("PARAM_VALUE", v.sysid, t1) if p.param_id == "WPNAV_SPEED"],
                           5, "the echoed WPNAV_SPEED")[-1]
-    assert echo.param_value == 500.0
+    assert echo.param_value == 500.0   # not finite: refused (ArduPilot would store it; vfc is stricter)
     kit.wait_until(lambda: [s for s in c.messages("STATUSTEXT", v.sysid, t1) if "WPNAV_SPEED" in s.text],
                    5, "a STATUSTEXT saying why")
 
