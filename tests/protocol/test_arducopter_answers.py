@@ -160,6 +160,12 @@ def test_parameters_as_arducopter_serves_them(launch_vehicle, mavlink_client, pr
     assert (types["FENCE_ENABLE"], types["ANGLE_MAX"], types["RTL_ALT"], types["WPNAV_SPEED"]) == (
         mav.MAV_PARAM_TYPE_INT8, mav.MAV_PARAM_TYPE_INT16, mav.MAV_PARAM_TYPE_INT32, mav.MAV_PARAM_TYPE_REAL32)
     assert types["FLTMODE1"] == mav.MAV_PARAM_TYPE_INT8 and types["COMPASS_DEV_ID"] == mav.MAV_PARAM_TYPE_INT32
+    from mavlink_bridge.params import mav_param_type
+    from vfc.params import ParamRegistry
+    from vfc.sitl import parameter_specs
+
+    reg = ParamRegistry(parameter_specs())
+    assert types == {name: mav_param_type(reg.spec(name)) for name in reg}   # every one, from the one function
 
     t1 = time.monotonic()
     c.send(lambda m: m.param_request_read_send(v.sysid, 1, b"WPNAV_SPEED", -1))
@@ -308,3 +314,25 @@ def test_vfc_fly_reports_the_same_eleven(tmp_path):
     assert out.returncode == 0, out.stderr[-2000:]
     summary = json.loads(out.stdout)
     assert summary["items_total"] == 11 and summary["items_reached"] == list(range(11)), summary
+
+
+def test_gcs_failsafe_counts_only_sysid_mygcs(launch_vehicle, mavlink_client, protocol_kit):
+    """GCS_Common.cpp ``handle_heartbeat``: only heartbeats from system SYSID_MYGCS (255) keep the GCS
+    failsafe quiet. With FS_GCS_ENABLE 1 and FS_GCS_TIMEOUT 2 s, once system 255 falls silent the failsafe
+    switches to RTL 2 to 4.5 s of wall time after its last heartbeat (the rest is margin), though system 200
+    goes on sending GCS heartbeats."""
+    kit = protocol_kit
+    v, c = _connect(launch_vehicle, mavlink_client, kit, speedup=SPEEDUP, links=2,
+                    params={"FS_GCS_ENABLE": 1, "FS_GCS_TIMEOUT": 2})
+    mav = c.mavlink
+    other = mavlink_client(v.ports[1], source_system=200)   # a GCS heartbeat every wall second
+    kit.wait_until(lambda: other.last("HEARTBEAT", v.sysid), 10, "the vehicle heard on the second link")
+    _takeoff(c, v, kit)
+    c._heartbeat = False   # the client's thread reads it before each heartbeat: system 255 falls silent...
+    c.send(lambda m: m.heartbeat_send(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0))   # ...after this one
+    silent = time.monotonic()
+    kit.wait_until(lambda: _mode(c, v.sysid) == "RTL", 8, "RTL by the GCS failsafe",
+                   lambda: f"{_mode(c, v.sysid)} {[m.text for m in c.messages('STATUSTEXT', v.sysid)][-8:]}")
+    assert 2.0 <= time.monotonic() - silent <= 4.5
+    texts = [m.text for m in c.messages("STATUSTEXT", v.sysid, silent)]
+    assert any(t.startswith("GCS Failsafe") for t in texts), texts

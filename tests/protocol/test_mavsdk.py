@@ -54,7 +54,9 @@ HOME_ARG = ",".join(f"{v}" for v in HOME)
 TAKEOFF_ALT = 10.0                                  # m above home
 SQUARE = ((20.0, 0.0), (20.0, 20.0), (0.0, 20.0), (0.0, 0.0))   # (north, east) m from home
 # A shorter return than the defaults (15 m, 5 s hover) keeps the flight brief; nothing else is changed.
-PARAMS = {"RTL_ALT": 1000, "RTL_LOIT_TIME": 1000, "FS_GCS_ENABLE": 1}   # the GCS failsafe on (default 0)
+# The GCS failsafe on (ArduCopter's default is off), counting MAVSDK's heartbeats: a MAVSDK ground station
+# is system 245, and ArduPilot counts only SYSID_MYGCS's (GCS_Common.cpp handle_heartbeat).
+PARAMS = {"RTL_ALT": 1000, "RTL_LOIT_TIME": 1000, "FS_GCS_ENABLE": 1, "SYSID_MYGCS": 245}
 TRUTH_RATE = 50.0                                   # Hz of simulated time: HIL_STATE_QUATERNION (the truth)
 TELEMETRY_RATE = 10.0                               # Hz of simulated time: the position and attitude compared
 FS_GCS_TIMEOUT = 5.0                                # the vehicle's default [s]
@@ -349,7 +351,7 @@ def test_attitude_matches_the_truth(flight):
     for a in flight.client.attitudes:
         t = a.timestamp_us * 1e-6
         i = bisect.bisect_left(times, t)
-        if not 0 < i < len(truths) or times[i] - times[i - 1] > 1.5 / TRUTH_RATE:
+        if not 0 < i < len(times) or times[i] - times[i - 1] > 1.5 / TRUTH_RATE:
             continue
         paired += 1
         tr = interpolate(truths[i - 1], truths[i], t)
