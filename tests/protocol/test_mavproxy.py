@@ -174,7 +174,7 @@ def test_mavproxy_flies_guided_takeoff_mission_and_rtl(launch_vehicle, mavproxy,
     mark = mp.send("arm throttle")
     mp.expect(r"Got COMMAND_ACK: COMPONENT_ARM_DISARM: ACCEPTED", timeout, mark)
     mp.expect(r"^(\S+> )?ARMED$", timeout, mark)
-    mp.expect(r"^GUIDED> ", timeout, guided)
+    mp.expect(r"^(\S+> )*GUIDED> ", timeout, guided)   # the prompt, maybe after the previous one
 
     mark = mp.send(f"takeoff {TAKEOFF_ALT:g}")   # at once: a vehicle armed on the ground disarms itself later
     mp.expect(r"Got COMMAND_ACK: NAV_TAKEOFF: ACCEPTED", timeout, mark)
@@ -195,7 +195,7 @@ def test_mavproxy_flies_guided_takeoff_mission_and_rtl(launch_vehicle, mavproxy,
         mp.expect(rf"waypoint {seq}$", timeout, mark)
         mp.expect(rf"AP: Reached command #{seq}$", timeout, mark)
     mp.expect(r"AP: Mission complete$", timeout, mark)
-    mp.expect(r"^AUTO> ", timeout, mark)
+    mp.expect(r"^(\S+> )*AUTO> ", timeout, mark)
     reached = [int(m) for m in re.findall(r"AP: Reached command #(\d+)$", "\n".join(mp.after(mark)), re.M)]
     assert reached == sorted(reached) and reached[-3:] == [2, 3, 4], f"reached in this order: {reached}"
 
@@ -203,7 +203,7 @@ def test_mavproxy_flies_guided_takeoff_mission_and_rtl(launch_vehicle, mavproxy,
     mp.expect(r"Got COMMAND_ACK: DO_SET_MODE: ACCEPTED", timeout, mark)
     mp.expect(r"AP: Mode RTL$", timeout, mark)
     mp.expect(r"^(\S+> )?DISARMED$", timeout, mark)
-    mp.expect(r"^RTL> ", timeout, mark)
+    mp.expect(r"^(\S+> )*RTL> ", timeout, mark)
 
     mission = load_mission(str(MISSION))
     track = observer.positions(1, since=track_from)
