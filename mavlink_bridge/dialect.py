@@ -326,6 +326,8 @@ class Dialect:
             ``handle_param_set`` checks none), not only inside it.
         param_echo_no_index: a PARAM_VALUE answering a read by name or announcing a change carries
             param_index 65535 (ArduPilot's -1, GCS_Param.cpp), not the parameter's index.
+        param_int_widths: integer parameters travel as INT8/INT16/INT32 by their storage width (ArduPilot's
+            AP_Int8/16/32), not all as INT32 (PX4's).
     """
 
     name: str
@@ -344,6 +346,7 @@ class Dialect:
     flavour: Callable[[MavlinkBridge], Flavour] = Flavour
     param_set_unranged: bool = False
     param_echo_no_index: bool = False
+    param_int_widths: bool = False
 
     def custom_mode(self, mode: Mode) -> int:
         """custom_mode number of a vfc mode."""
@@ -399,6 +402,7 @@ ARDUPILOT = Dialect(
     flight_sw_version=_version(4, 5, 0),
     param_set_unranged=True,
     param_echo_no_index=True,
+    param_int_widths=True,
 )
 
 

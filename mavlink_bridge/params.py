@@ -43,13 +43,14 @@ MAV_INT_TYPES = {8: mav.MAV_PARAM_TYPE_INT8, 16: mav.MAV_PARAM_TYPE_INT16, 32: m
 NO_INDEX = 65535   # param_index of a PARAM_VALUE not sent by index (ArduPilot's -1 in a uint16)
 
 
-def mav_param_type(spec: ParamSpec) -> int:
+def mav_param_type(spec: ParamSpec, int_widths: bool = True) -> int:
     """The MAV_PARAM_TYPE a parameter travels as: REAL32 for FLOAT, INT8/INT16/INT32 by its storage width
-    (ArduPilot's AP_Int8/AP_Int16/AP_Int32). The one place the type is decided: PARAM_VALUE and every other
-    listing of the parameters (such as ArduPilot's packed parameter file) use it."""
+    (ArduPilot's AP_Int8/AP_Int16/AP_Int32); with ``int_widths`` False (PX4, whose integers are all int32)
+    INT32 for every integer. The one place the type is decided: PARAM_VALUE and every other listing of the
+    parameters (such as ArduPilot's packed parameter file) use it."""
     if spec.type is ParamType.FLOAT:
         return mav.MAV_PARAM_TYPE_REAL32
-    return MAV_INT_TYPES[spec.bits]
+    return MAV_INT_TYPES[spec.bits if int_widths else 32]
 
 
 def param_type_name(spec: ParamSpec) -> str:
@@ -181,8 +182,8 @@ class ParamServer:
         spec = self.spec(name)
         index = self.index_of(name) if by_index or not self.bridge.dialect.param_echo_no_index else NO_INDEX
         value = encode_value(self.value(name), spec, self.bridge.dialect.bytewise_params)
-        return mav.MAVLink_param_value_message(name.encode("ascii"), value, mav_param_type(spec), self.count(),
-                                               index)
+        ptype = mav_param_type(spec, self.bridge.dialect.param_int_widths)
+        return mav.MAVLink_param_value_message(name.encode("ascii"), value, ptype, self.count(), index)
 
     def _partners(self, name: str) -> list[str]:
         """The other names of the parameter ``name`` is (its target, or the aliases standing for it)."""
