@@ -247,7 +247,7 @@ def _fly(c: Px4Client, vehicle, kit) -> Flight:
 
     # RTL after the mission, at RTL_RETURN_ALT; hold during the return, then return_to_launch.
     c.action.set_return_to_launch_altitude(RTL_RETURN_ALT)
-    v["RTL_ALT"] = c.param.get_param_float("RTL_ALT")
+    v["RTL_ALT"] = c.param.get_param_int("RTL_ALT")   # an integer, as ArduCopter's AP_Int32
     c.mission.set_return_to_launch_after_mission(True)
     c.mission.upload_mission(MissionPlan(plan_items([(0.0, 30.0)])))
     m["mission2"] = sim_now(c)
