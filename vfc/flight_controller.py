@@ -124,6 +124,9 @@ class FlightController:
         self._hover_thrust = model.hover_thrust
         self.last_mode_change_reason = ""
         self.params.on_change(self._on_param_change)
+        # A value outside a parameter's documented range (ArduPilot's PARAM_SET takes one) must still give a
+        # configuration the controller can fly with: refused otherwise.
+        self.params.validators.append(self._check_params)
 
     # --- events -----------------------------------------------------------------------------------------
     def emit(self, severity: Severity, text: str, kind: str = "info", index: int = -1) -> None:
@@ -141,6 +144,13 @@ class FlightController:
 
     def _on_param_change(self, name: str, old: float, new: float) -> None:
         self.emit(Severity.INFO, f"Param {name} set to {new:g}", "param")
+
+    def _check_params(self, params: ParamRegistry) -> None:
+        """ValueError unless ``params`` make a configuration and rotor range this controller can fly with."""
+        cfg = ControlConfig.from_params(params, self.model)
+        wmax = self.model.max_rotor_speed
+        if not 0.0 <= max(cfg.spin_min * wmax, self.model.min_rotor_speed) < wmax:
+            raise ValueError(f"MOT_SPIN_MIN {cfg.spin_min:g} leaves no rotor speed range")
 
     def _refresh_config(self) -> None:
         if self.params.version == self.cfg.version:

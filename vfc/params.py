@@ -254,6 +254,10 @@ class ParamRegistry:
         self._defaults = {name: spec.default_for(airframe) for name, spec in self._specs.items()}
         self._values: dict[str, Value] = dict(self._defaults)
         self._listeners: list[Listener] = []
+        self.validators: list[Callable[[ParamRegistry], None]] = []
+        """Checks of the values as a whole, run (on the tentatively stored values) by an unranged set: a
+        ValueError refuses the change and restores the old values (a value outside [min, max] that the
+        owner cannot work with, e.g. a negative speed)."""
         self.version = 0
         """Incremented by one on every change of any value."""
 
@@ -316,6 +320,8 @@ class ParamRegistry:
         Returns name -> stored value. Raises the first ParamError (nothing stored) if any value is invalid.
         """
         stored = {name: _coerce(self._spec_or_raise(name), value, ranged=ranged) for name, value in values.items()}
+        if not ranged and self.validators:
+            self._validate(stored)
         changes = []
         for name, new in stored.items():
             old = self._values[name]
@@ -325,6 +331,19 @@ class ParamRegistry:
                 changes.append((name, old, new))
         self._notify(changes)
         return stored
+
+    def _validate(self, stored: Mapping[str, Value]) -> None:
+        """Run the validators on ``stored`` put in place; restore the old values whatever they say."""
+        old = {name: self._values[name] for name in stored}
+        self._values.update(stored)
+        try:
+            for check in self.validators:
+                check(self)
+        except (ValueError, ArithmeticError) as err:
+            names = ", ".join(f"{n} {v:g}" for n, v in stored.items())
+            raise ParamError(f"{names} refused: {err}") from None
+        finally:
+            self._values.update(old)
 
     def reset(self, name: str) -> Value:
         """Set ``name`` back to its (airframe) default; returns it."""

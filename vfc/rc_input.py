@@ -28,6 +28,7 @@ ARDUCOPTER_MODE_NUMBERS: dict[Mode, int] = {
 MODE_FROM_NUMBER = {number: mode for mode, number in ARDUCOPTER_MODE_NUMBERS.items()}
 
 CHANNELS = 18                       # RC_CHANNELS_OVERRIDE carries 18
+MAPPED_CHANNELS = 16                # RCMAP_* and RCn_MIN/MAX/TRIM/REVERSED exist for channels 1-16
 PWM_MIN, PWM_MAX = 800, 2200        # RC_MIN_LIMIT_PWM, RC_MAX_LIMIT_PWM: outside is no input
 SWITCH_BANDS = (1231, 1361, 1491, 1621, 1750)   # upper bounds (exclusive) of positions 0..4
 SWITCH_DEBOUNCE = 0.2               # s a position must hold (SWITCH_DEBOUNCE_TIME_MS)
@@ -71,7 +72,7 @@ class RcInput:
 
         def axis(name: str, default: float, centred: bool) -> tuple[float, bool]:
             ch = int(p[f"RCMAP_{name}"])
-            pwm = self.channel(ch, now)
+            pwm = self.channel(ch, now) if 1 <= ch <= MAPPED_CHANNELS else None   # RCn_* exist for 1-16
             if pwm is None:
                 return default, False
             lo, hi, trim = p[f"RC{ch}_MIN"], p[f"RC{ch}_MAX"], p[f"RC{ch}_TRIM"]
