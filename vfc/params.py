@@ -141,6 +141,8 @@ class ParamSpec:
             ground station sees it as MAV_PARAM_TYPE_INT8 / INT16 / INT32); 32 for FLOAT.
         compat: accepted for compatibility only: stored and served so ground stations find it, read by
             nothing that flies (``vfc params`` says so).
+        strict: [min, max] holds even for an unranged set (a simulator setting the physics cannot take
+            outside it).
     """
 
     name: str
@@ -154,6 +156,7 @@ class ParamSpec:
     reboot_required: bool = False
     bits: int = 32
     compat: bool = False
+    strict: bool = False
 
     def __post_init__(self) -> None:
         check_name(self.name)
@@ -199,7 +202,8 @@ class ParamSpec:
 
 def _coerce(spec: ParamSpec, value: object, what: str = "", ranged: bool = True) -> Value:
     """The value stored for ``value`` under ``spec``, or the ParamError saying why it is invalid (outside
-    [min, max]; with ``ranged`` False only outside what the storage type holds)."""
+    [min, max]; with ``ranged`` False only outside what the storage type holds, unless ``spec.strict``)."""
+    ranged = ranged or spec.strict
     label = f"{spec.name} ({what})" if what else spec.name
     if not _is_number(value):
         kind = "a bool" if isinstance(value, bool) or type(value).__name__ == "bool_" else \

@@ -28,17 +28,23 @@ from vfc.params import ParamRegistry, ParamSpec, ParamType
 from vfc.scheduler import Scheduler, ticks_per_run
 from vfc.vehicle import Vehicle
 
-# Simulation-side parameters, as ArduPilot SITL names them: faults and weather a test can inject.
+
+# Simulation-side parameters, as ArduPilot SITL names them: faults and weather a test can inject. Their range
+# holds even for PARAM_SET (strict): the physics takes nothing outside it.
+def _sim(name, default, lo, hi, units, doc, type_=ParamType.FLOAT, bits=32) -> ParamSpec:
+    return ParamSpec(name, default, lo, hi, units, doc, type_, bits=bits, strict=True)
+
+
+INT8 = {"type_": ParamType.INT, "bits": 8}
 SIM_PARAMS = (
-    ParamSpec("SIM_GPS_DISABLE", 0, 0, 1, "", "1 = the GPS stops sending (GPS loss)", ParamType.INT, bits=8),
-    ParamSpec("SIM_BARO_DISABLE", 0, 0, 1, "", "1 = the barometer stops sending", ParamType.INT, bits=8),
-    ParamSpec("SIM_ENGINE_FAIL", -1, -1, 3, "", "Motor (0-3) that loses thrust; -1 = none", ParamType.INT,
-              bits=8),
-    ParamSpec("SIM_ENGINE_MUL", 1.0, 0.0, 1.0, "", "Thrust multiplier of the SIM_ENGINE_FAIL motor"),
-    ParamSpec("SIM_WIND_SPD", 0.0, 0.0, 40.0, "m/s", "Steady wind speed"),
-    ParamSpec("SIM_WIND_DIR", 0.0, 0.0, 360.0, "deg", "Direction the wind blows from (0 = north)"),
-    ParamSpec("SIM_WIND_TURB", 0.0, 0.0, 20.0, "m/s", "Gust standard deviation"),
-    ParamSpec("SIM_BATT_RES", 0.0, 0.0, 5.0, "ohm", "Extra battery resistance (voltage sag)"),
+    _sim("SIM_GPS_DISABLE", 0, 0, 1, "", "1 = the GPS stops sending (GPS loss)", **INT8),
+    _sim("SIM_BARO_DISABLE", 0, 0, 1, "", "1 = the barometer stops sending", **INT8),
+    _sim("SIM_ENGINE_FAIL", -1, -1, 3, "", "Motor (0-3) that loses thrust; -1 = none", **INT8),
+    _sim("SIM_ENGINE_MUL", 1.0, 0.0, 1.0, "", "Thrust multiplier of the SIM_ENGINE_FAIL motor"),
+    _sim("SIM_WIND_SPD", 0.0, 0.0, 40.0, "m/s", "Steady wind speed"),
+    _sim("SIM_WIND_DIR", 0.0, 0.0, 360.0, "deg", "Direction the wind blows from (0 = north)"),
+    _sim("SIM_WIND_TURB", 0.0, 0.0, 20.0, "m/s", "Gust standard deviation"),
+    _sim("SIM_BATT_RES", 0.0, 0.0, 5.0, "ohm", "Extra battery resistance (voltage sag)"),
 )
 
 # Battery packs that suit the presets (not in the papers): 3S 2200 mAh for the 0.5 kg Luukkonen frame,

@@ -197,6 +197,8 @@ class HostileCorpus:
                 v["command"] = mav.MAV_CMD_DO_CHANGE_SPEED
         elif name in ("PARAM_SET", "PARAM_REQUEST_READ") and rng.random() < 0.7:
             v["param_id"] = self._choice(self.param_names).encode()
+            if name == "PARAM_SET":   # ArduPilot stores any finite value: only a non-finite one must be refused
+                v["param_value"] = float(self._choice((math.nan, math.inf, -math.inf)))
         elif name == "SET_MODE":
             v["custom_mode"] = int(self._choice((2**32 - 1, 1, 7, 8, 10, 11, 13, 14, 15, 18, 19, 100, 1000)))
         elif name == "MANUAL_CONTROL":   # at least one axis outside [-1000, 1000] (0x7FFF = "not used")

@@ -117,7 +117,10 @@ class GroundStation:
         hostile peers)."""
         b = self.bench
         values = b.messages("PARAM_VALUE", since)
-        assert [v.param_id for v in values] == self.reads, "a PARAM_REQUEST_READ was not answered, or wrongly"
+        # In order, among the announcements of the hostile sets the vehicle took (ArduPilot announces an
+        # accepted PARAM_SET to every ground station).
+        heard = iter(v.param_id for v in values)
+        assert all(name in heard for name in self.reads), "a PARAM_REQUEST_READ was not answered, or wrongly"
         for v in values:
             assert v.param_value == pytest.approx(float(b.sim.params.get(v.param_id)), rel=1e-6), v
         expected_us = {mav.MAVLINK_MSG_ID_ATTITUDE: 50_000, mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 100_000}
