@@ -486,8 +486,8 @@ def test_gcs_failsafe_counts_wall_time(launch_vehicle, mavlink_client, protocol_
         return next((m for m in listener.messages("STATUSTEXT", since=gone) if m.text.startswith("GCS Failsafe")),
                     None)
 
-    protocol_kit.wait_until(failsafe_text, FS_GCS_TIMEOUT + 10.0, "the GCS failsafe", vehicle.describe)
-    fired = next(t for t, m in listener.received if m is failsafe_text())
+    text = protocol_kit.wait_until(failsafe_text, FS_GCS_TIMEOUT + 10.0, "the GCS failsafe", vehicle.describe)
+    fired = next(t for t, m in list(listener.received) if m is text)   # once, not a search per message
     delay = fired - gone
     assert FS_GCS_TIMEOUT - 1.0 < delay < FS_GCS_TIMEOUT + 1.5, f"failsafe {delay:.2f} s after the client left"
     protocol_kit.wait_until(lambda: any(m.custom_mode == 6 for m in listener.messages("HEARTBEAT", since=fired)),
