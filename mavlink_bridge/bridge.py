@@ -31,7 +31,7 @@ from mavlink_bridge.missions import VehicleMissionStore
 from mavlink_bridge.offboard import Offboard
 from mavlink_bridge.pacing import PacedStreams
 from mavlink_bridge.param_file import PackedParam
-from mavlink_bridge.params import ParamServer, wire_type
+from mavlink_bridge.params import ParamServer, mav_param_type
 from mavlink_bridge.signing import DropReporter, Signing
 from vfc import __version__
 from vfc.types import CommandResult, Event, Result, Severity
@@ -342,10 +342,8 @@ class MavlinkBridge:
     def _dispatch(self, msg, peer: Peer, now: float) -> None:
         t = msg.get_type()
         if t == "HEARTBEAT":
-            if msg.type == mav.MAV_TYPE_GCS or msg.get_srcSystem() == int(self.vehicle.params["SYSID_MYGCS"]):
-                peer.gcs = True
-                self._gcs_last_wall = now
-                self.vehicle.gcs_heartbeat()
+            if self.flavour.is_my_gcs(msg):
+                self._gcs_seen(peer, now)
             return
         if not self._for_us(msg):
             self.counters["ignored"] += 1
@@ -355,7 +353,7 @@ class MavlinkBridge:
         elif t == "COMMAND_INT":
             self.commands.handle(from_int(msg), peer, now)
         elif t == "SET_MODE":
-            self.set_custom_mode(msg.custom_mode)
+            self.flavour.handle_set_mode(msg, peer)
         elif t in ("MISSION_ITEM", "MISSION_ITEM_INT") and msg.current == 2:
             self._guided_item(msg, peer)
         elif t.startswith("MISSION_"):
@@ -373,12 +371,17 @@ class MavlinkBridge:
         elif t == "SET_ATTITUDE_TARGET":
             if self.flavour.accept_setpoint(now):
                 self.offboard.attitude_target(msg)
-        elif t == "MANUAL_CONTROL":
+        elif t in ("MANUAL_CONTROL", "RC_CHANNELS_OVERRIDE"):
+            if not self.flavour.obeys_pilot(msg):   # ArduPilot: only from SYSID_MYGCS
+                self.counters["ignored"] += 1
+                return
+            if self.flavour.is_my_gcs(msg):   # ArduPilot: pilot input from the GCS is a heartbeat too
+                self._gcs_seen(peer, now)
             self.flavour.pilot_input(now)
-            self.offboard.manual_control(msg)
-        elif t == "RC_CHANNELS_OVERRIDE":
-            self.flavour.pilot_input(now)
-            self.offboard.rc_override(msg)
+            if t == "MANUAL_CONTROL":
+                self.offboard.manual_control(msg)
+            else:
+                self.offboard.rc_override(msg)
         elif t == "REQUEST_DATA_STREAM":
             self._request_data_stream(msg)
         elif t == "TIMESYNC":
@@ -392,6 +395,12 @@ class MavlinkBridge:
             self._log_request(msg, peer)
         else:
             self.counters["unknown"] += 1
+
+    def _gcs_seen(self, peer: Peer, now: float) -> None:
+        """Traffic from this vehicle's ground station: it feeds the GCS failsafe."""
+        peer.gcs = True
+        self._gcs_last_wall = now
+        self.vehicle.gcs_heartbeat()
 
     def _guided_item(self, msg, peer: Peer) -> None:
         """A MISSION_ITEM(_INT) with current = 2: "fly to here" in GUIDED (MAVProxy's ``guided``, Mission
@@ -411,7 +420,7 @@ class MavlinkBridge:
 
     # --- files: MAVLink FTP and the log protocol -----------------------------------------------------------
     def _packed_params(self) -> list[PackedParam]:
-        """Every served parameter for ``@PARAM/param.pck``: its PARAM_VALUE type (``params.wire_type``),
+        """Every served parameter for ``@PARAM/param.pck``: its PARAM_VALUE type (``params.mav_param_type``),
         value and default."""
         served = self.params
         defaults = served.registry.defaults()
@@ -419,7 +428,7 @@ class MavlinkBridge:
         for index in range(served.count()):
             name = served.name_at(index)
             spec = served.spec(name)
-            out.append(PackedParam(name, wire_type(spec), served.value(name), defaults.get(name, spec.default)))
+            out.append(PackedParam(name, mav_param_type(spec, self.dialect.param_int_widths), served.value(name), defaults.get(name, spec.default)))
         return out
 
     def _file_transfer(self, msg, peer: Peer) -> None:
