@@ -428,7 +428,8 @@ class MavlinkBridge:
         for index in range(served.count()):
             name = served.name_at(index)
             spec = served.spec(name)
-            out.append(PackedParam(name, mav_param_type(spec, self.dialect.param_int_widths), served.value(name), defaults.get(name, spec.default)))
+            ptype = mav_param_type(spec, self.dialect.param_int_widths)
+            out.append(PackedParam(name, ptype, served.value(name), defaults.get(name, spec.default)))
         return out
 
     def _file_transfer(self, msg, peer: Peer) -> None:
