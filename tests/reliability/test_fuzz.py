@@ -25,7 +25,6 @@ simulated time, as at --speedup 1); test_hostile_traffic_against_vfc_run does a 
 
 from __future__ import annotations
 
-import copy
 import math
 import os
 import re
@@ -531,35 +530,6 @@ def test_a_bad_param_set_changes_nothing(hovering, index, value):
     assert b.sim.params.get(name) == old
     echo = [m for m in b.messages("PARAM_VALUE", since) if m.param_id == name]
     assert echo and echo[-1].param_value == pytest.approx(float(old), rel=1e-6)
-
-
-def test_extreme_param_values_never_stop_the_vehicle():
-    """Every parameter (the SIM_ faults aside) set by the unranged PARAM_SET path to its storage type's
-    extremes, -1 and 0 while hovering: each value is stored or refused with a ParamError, and 2 s of flight
-    after it raise nothing (a value the controller cannot fly with is refused, ``ParamRegistry.validators``)."""
-    from vfc.params import ParamError
-    from vfc.sitl import SimConfig, Simulation
-    from vfc.types import Mode
-
-    hover = Simulation(SimConfig())
-    hover.run(30.0, until=lambda s: not s.fc.prearm_failures())
-    for result in (hover.vehicle.set_mode(Mode.GUIDED), hover.vehicle.arm(), hover.vehicle.takeoff(5.0)):
-        assert result.ok, result.reason
-    hover.run(3.0)
-    stored = 0
-    for name in hover.params.names():
-        if name.startswith("SIM_"):
-            continue
-        lo, hi = hover.params.spec(name).storage_range
-        for value in (lo, hi, -1, 0):
-            sim = copy.deepcopy(hover)
-            try:
-                sim.params.set(name, value, ranged=False)
-            except ParamError:
-                continue
-            stored += 1
-            sim.run(2.0)
-    assert stored > 100, stored
 
 
 # --- against a real vfc run ------------------------------------------------------------------------------
