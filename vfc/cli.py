@@ -19,21 +19,23 @@ from vfc.mission import MissionFileError
 from vfc.params import ParamError, ParamFileError, ParamRegistry, format_value
 
 
+def _finite(what: str, text: str) -> float:
+    """``text`` as a finite number, else an argparse error starting with ``what`` (the flag and field)."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{what} {text!r} is not a number") from None
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"{what} {text!r} is not finite")
+    return v
+
+
 def _numbers(flag: str, text: str, names: tuple[str, ...], required: int) -> tuple[float, ...]:
     parts = [p.strip() for p in text.split(",")]
     if not required <= len(parts) <= len(names):
         want = ",".join(names[:required]) + "".join(f"[,{n}]" for n in names[required:])
         raise argparse.ArgumentTypeError(f"{flag}: expected {want}, got {text!r}")
-    out = []
-    for name, part in zip(names, parts):
-        try:
-            v = float(part)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{flag}: {name} {part!r} is not a number") from None
-        if not math.isfinite(v):
-            raise argparse.ArgumentTypeError(f"{flag}: {name} {part!r} is not finite")
-        out.append(v)
-    return tuple(out)
+    return tuple(_finite(f"{flag}: {name}", part) for name, part in zip(names, parts))
 
 
 def parse_home(text: str) -> tuple[float, ...]:
@@ -105,13 +107,7 @@ def parse_param_value(text: str) -> tuple[str, float]:
     name, sep, value = text.partition("=")
     if not sep or not name.strip():
         raise argparse.ArgumentTypeError(f"--param: expected NAME=VALUE, got {text!r}")
-    try:
-        number = float(value)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--param: {name.strip()}: value {value!r} is not a number") from None
-    if not math.isfinite(number):
-        raise argparse.ArgumentTypeError(f"--param: {name.strip()}: value {value!r} is not finite")
-    return name.strip(), number
+    return name.strip(), _finite(f"--param: {name.strip()}: value", value)
 
 
 def _fault(text: str) -> str:
