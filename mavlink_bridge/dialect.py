@@ -62,6 +62,7 @@ PX4_AUTO_RTL = px4_custom_mode(PX4_MAIN_AUTO, 5)
 PX4_AUTO_LAND = px4_custom_mode(PX4_MAIN_AUTO, 6)
 PX4_OFFBOARD = px4_custom_mode(6)
 PX4_STABILIZED = px4_custom_mode(7)
+PX4_POSCTL_ORBIT = px4_custom_mode(3, 1)   # reported while a DO_ORBIT is flown (entered by that command only)
 
 # What the vehicle reports for each of its modes (GUIDED is refined by Px4Flavour: AUTO.TAKEOFF while
 # taking off, OFFBOARD while setpoints fly it). POSHOLD has no PX4 twin: it is a position mode, POSCTL.
@@ -92,7 +93,7 @@ PX4_UNSUPPORTED = {px4_custom_mode(5): "ACRO", px4_custom_mode(8): "RATTITUDE", 
                    px4_custom_mode(10): "TERMINATION", px4_custom_mode(PX4_MAIN_AUTO, 1): "AUTO.READY",
                    px4_custom_mode(PX4_MAIN_AUTO, 8): "AUTO.FOLLOW_TARGET",
                    px4_custom_mode(PX4_MAIN_AUTO, 9): "AUTO.PRECLAND",
-                   px4_custom_mode(PX4_MAIN_AUTO, 10): "AUTO.VTOL_TAKEOFF", px4_custom_mode(3, 1): "POSCTL.ORBIT",
+                   px4_custom_mode(PX4_MAIN_AUTO, 10): "AUTO.VTOL_TAKEOFF", PX4_POSCTL_ORBIT: "POSCTL.ORBIT",
                    px4_custom_mode(3, 2): "POSCTL.SLOW"}
 
 INT = ParamType.INT
@@ -129,6 +130,11 @@ PX4_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("NAV_RCL_ACT", 2, 0, 6, "", "Pilot input (MANUAL_CONTROL, RC override) lost in a manual mode: "
               "0 disabled, 1 Hold, 2 Return, 3 Land, 5 Terminate, 6 Lockdown", INT),
     ParamSpec("COM_RC_LOSS_T", 0.5, 0.0, 35.0, "s", "Pilot input silence that counts as lost"),
+    ParamSpec("MC_ORBIT_RAD_MAX", 1000.0, 1.0, 10000.0, "m", "Largest radius of an orbit (DO_ORBIT)"),
+    ParamSpec("MC_ORBIT_YAW_MOD", 0, 0, 4, "", "Orbit heading when DO_ORBIT gives none: 0 front to centre, "
+              "1 initial heading, 2 uncontrolled, 3 front tangent to the circle, 4 RC controlled", INT),
+    ParamSpec("MIS_DIST_1WP", 900.0, 0.0, 10000.0, "m", "A mission whose first waypoint is this far from the "
+              "vehicle or farther cannot be flown (0: no check)"),
     ParamSpec("CAL_GYRO0_ID", 1310988, 1310988, 1310988, "", "Gyro 0 device id (simulated, calibrated)", INT),
     ParamSpec("CAL_ACC0_ID", 1310988, 1310988, 1310988, "", "Accelerometer 0 device id (simulated, "
               "calibrated)", INT),
@@ -230,6 +236,7 @@ class Dialect:
         standard_modes: custom_mode -> MAV_STANDARD_MODE.
         param_aliases: this autopilot's names for registry parameters (served besides the registry's own).
         extra_params: parameters only this flavour's behaviours use (the composition root adds them).
+        default_home: lat, lon, alt AMSL, heading deg this autopilot's SITL boots at without ``--home``.
         flavour: builds the behaviours (``Flavour`` subclass or factory taking the bridge).
     """
 
@@ -246,6 +253,7 @@ class Dialect:
     standard_modes: dict[int, int] = field(default_factory=dict)
     param_aliases: tuple[ParamAlias, ...] = ()
     extra_params: tuple[ParamSpec, ...] = ()
+    default_home: tuple[float, float, float, float] = (-35.363261, 149.165230, 584.0, 353.0)   # SITL's CMAC
     flavour: Callable[[MavlinkBridge], Flavour] = Flavour
 
     def custom_mode(self, mode: Mode) -> int:
@@ -324,6 +332,8 @@ PX4 = Dialect(
     standard_modes=PX4_STANDARD_MODES,
     param_aliases=PX4_ALIASES,
     extra_params=PX4_PARAMS,
+    # PX4 SITL's PX4_HOME_LAT/LON/ALT (Tools/simulation: Zurich, 488 m), facing north.
+    default_home=(47.397742, 8.545594, 488.0, 0.0),
     flavour=_px4_flavour,
 )
 

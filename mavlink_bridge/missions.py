@@ -171,6 +171,8 @@ class VehicleMissionStore:
                     continue
                 if w.command == mav.MAV_CMD_NAV_FENCE_RETURN_POINT:
                     ret = (lat, lon, w.z)
+                elif w.param1 == 0 and self.bridge.dialect.autopilot == mav.MAV_AUTOPILOT_PX4:
+                    pass   # PX4 stores it; a point is allowed inside any inclusion zone, so it changes nothing
                 else:
                     circles.append(FenceCircle((lat, lon), w.param1,
                                                w.command == mav.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION))

@@ -52,11 +52,14 @@ from mavlink_bridge.dialect import (
     PX4_AUTO_TAKEOFF,
     PX4_MODES,
     PX4_OFFBOARD,
+    PX4_POSCTL_ORBIT,
     Flavour,
     px4_custom_mode,
 )
 from vfc.mission.executor import CONDITION_COMMANDS, NAV_COMMANDS, MissionState
+from vfc.mission.feasibility import first_waypoint_too_far
 from vfc.mission.items import Cmd
+from vfc.orbit import OrbitRequest, OrbitYaw
 from vfc.types import CommandResult, Event, Mode, Result, Severity, VehicleStatus
 
 if TYPE_CHECKING:
@@ -107,6 +110,7 @@ class Px4Flavour(Flavour):
         self._reached_repeats = REACHED_REPEATS
         self.finished = False                        # the mission has ended (PX4's mission_result.finished)
         self._mission = None
+        self.infeasible: str | None = None           # why the mission cannot be flown (None: it can)
         self._next_slow_us = 0
         self._booted = False                         # the boot-time switch to Hold is done (or not wanted)
         self._reported_mode: int | None = None
@@ -117,8 +121,10 @@ class Px4Flavour(Flavour):
 
     # --- wiring ------------------------------------------------------------------------------------------
     def attach(self) -> None:
-        """A PX4 mission takes off by itself when it has no takeoff item; a new vehicle boots into Hold."""
+        """A PX4 mission takes off by itself when it has no takeoff item, so does OFFBOARD on a position
+        setpoint above the vehicle; a new vehicle boots into Hold."""
         self.vehicle.fc.mission_runner.takeoff_if_missing = True
+        self.vehicle.fc.takeoff_on_setpoint = True   # OFFBOARD takes off on a setpoint above the vehicle
         self._watch_ticks = max(1, round(self.bridge.sim.base_rate / WATCH_RATE))
         self._booted = False
         self.offboard = False
@@ -153,6 +159,7 @@ class Px4Flavour(Flavour):
             mav.MAV_CMD_NAV_TAKEOFF: lambda c, p: self._cmd_takeoff(c),
             mav.MAV_CMD_DO_REPOSITION: lambda c, p: self._cmd_reposition(c),
             mav.MAV_CMD_MISSION_START: lambda c, p: self._cmd_mission_start(c),
+            mav.MAV_CMD_DO_ORBIT: lambda c, p: self._cmd_orbit(c),
             mav.MAV_CMD_NAV_LAND: lambda c, p: self.set_mode(PX4_AUTO_LAND),
             mav.MAV_CMD_NAV_RETURN_TO_LAUNCH: lambda c, p: self.set_mode(PX4_AUTO_RTL),
             mav.MAV_CMD_NAV_LOITER_UNLIM: lambda c, p: self.set_mode(PX4_AUTO_LOITER),
@@ -169,6 +176,8 @@ class Px4Flavour(Flavour):
         if mode is Mode.GUIDED:
             if self.offboard:
                 return PX4_OFFBOARD
+            if getattr(self.vehicle.fc.handler, "orbiting", False):
+                return PX4_POSCTL_ORBIT
             return PX4_AUTO_TAKEOFF if self.vehicle.fc.taking_off else PX4_AUTO_LOITER
         if self.requested is not None and self.requested[1] is mode:
             return self.requested[0]    # e.g. STABILIZED asked for, MANUAL would be the same mode
@@ -187,12 +196,17 @@ class Px4Flavour(Flavour):
             return _result(Result.TEMPORARILY_REJECTED, why)
         if custom == PX4_AUTO_TAKEOFF:
             return self._takeoff(self._takeoff_default())
-        was_offboard = self.offboard
+        if custom == PX4_AUTO_MISSION:
+            self._new_mission()               # one uploaded since the last round is checked first
+        if custom == PX4_AUTO_MISSION and self.infeasible:   # Commander::printRejectMode
+            self.bridge.statustext(mav.MAV_SEVERITY_CRITICAL, "Switching to Mission is currently not available\t")
+            return _result(Result.TEMPORARILY_REJECTED, self.infeasible)
+        was_offboard = self.offboard or self._custom(fc.mode) == PX4_POSCTL_ORBIT
         r = self.vehicle.set_mode(mode)
         if not r.ok:
             return r
         if was_offboard and mode is Mode.GUIDED and not fc.landed:
-            fc.hold_position_here()   # Hold after OFFBOARD: stop here, not at the last setpoint
+            fc.hold_position_here()   # Hold after OFFBOARD or Orbit: stop here, not at the last setpoint
         self.offboard = custom == PX4_OFFBOARD
         self.requested = (custom, mode)
         self._booted = True
@@ -309,6 +323,41 @@ class Px4Flavour(Flavour):
             r = v.arm()
         return r
 
+    def _cmd_orbit(self, c: Command) -> CommandResult:
+        """DO_ORBIT: param1 radius (> 0 clockwise), param2 tangential speed, param3 ORBIT_YAW_BEHAVIOUR (NaN:
+        MC_ORBIT_YAW_MOD), param5/6 centre (NaN: here), param7 altitude (AMSL whatever the frame, as PX4;
+        NaN: the current one). Flown from Hold (vfc.orbit); reported as POSCTL.ORBIT."""
+        v, fc = self.vehicle, self.vehicle.fc
+        radius, speed, yaw_mode, _, lat, lon, alt = c.params
+        if not fc.armed or fc.landed:
+            return _result(Result.TEMPORARILY_REJECTED, "Orbit needs the vehicle flying")
+        here_lat, here_lon, _ = fc.global_from_local(fc.est.pos)
+        lat = lat if math.isfinite(lat) else here_lat
+        lon = lon if math.isfinite(lon) else here_lon
+        # PX4 (FlightTaskOrbit::applyCommandParameters) takes param7 as AMSL in every frame: MAVSDK's
+        # do_orbit sends its absolute altitude in GLOBAL_RELATIVE_ALT.
+        alt_rel = alt - fc.home_geo[2] if math.isfinite(alt) else fc.est.pos[2] - fc.home_local[2]
+        if not math.isfinite(yaw_mode):
+            yaw_mode = self._param("MC_ORBIT_YAW_MOD")
+        if int(yaw_mode) not in OrbitYaw.__members__.values():
+            return _result(Result.DENIED, f"yaw behaviour {yaw_mode:g} is not an ORBIT_YAW_BEHAVIOUR")
+        if not math.isfinite(radius) or radius == 0:
+            return _result(Result.DENIED, f"orbit radius {radius:g}")
+        if not -90 <= lat <= 90 or not -180 <= lon <= 180:
+            return _result(Result.DENIED, f"orbit centre {lat:g}, {lon:g}")
+        if fc.mode is not Mode.GUIDED or self.offboard:
+            r = v.set_mode(Mode.GUIDED)
+            if not r.ok:
+                return r
+        self.offboard = False
+        req = OrbitRequest(fc.local_from_global(lat, lon, alt_rel), radius,
+                           speed if math.isfinite(speed) else 0.0, OrbitYaw(int(yaw_mode)))
+        r = v.orbit(req, self._param("MC_ORBIT_RAD_MAX"))
+        if r.ok:
+            self.requested = None
+            self._booted = True
+        return r
+
     # --- setpoints and pilot input ----------------------------------------------------------------------
     def accept_setpoint(self, now: float) -> bool:
         """Every setpoint counts for the stream; it is flown only in OFFBOARD."""
@@ -391,11 +440,8 @@ class Px4Flavour(Flavour):
     def _watch_mission(self) -> None:
         fc = self.vehicle.fc
         runner = fc.mission_runner
-        if fc.mission is not self._mission:   # a new mission (upload, clear): nothing reached yet
-            self._mission = fc.mission
-            self.reached, self._reached_repeats, self.finished = -1, REACHED_REPEATS, False
-            if fc.mode is Mode.AUTO and fc.mission.items:
-                runner.start()                # PX4 flies a mission uploaded in AUTO.MISSION at once
+        if self._new_mission() and fc.mode is Mode.AUTO and fc.mission.items and not self.infeasible:
+            runner.start()                    # PX4 flies a mission uploaded in AUTO.MISSION at once
         running = fc.mode is Mode.AUTO and runner.executor.state is MissionState.RUNNING
         if running and self.finished:         # flown again from the start
             self.finished, self.reached = False, -1
@@ -404,6 +450,24 @@ class Px4Flavour(Flavour):
                 Cmd.NAV_RETURN_TO_LAUNCH:
             self.finished = True              # PX4: the mission ends here, RTL takes over
             fc.set_mode(Mode.RTL, "mission: return to launch")
+
+    def _new_mission(self) -> bool:
+        """True once for each new mission (upload, clear): nothing reached yet, its feasibility checked."""
+        fc = self.vehicle.fc
+        if fc.mission is self._mission:
+            return False
+        self._mission = fc.mission
+        self.reached, self._reached_repeats, self.finished = -1, REACHED_REPEATS, False
+        self._check_feasible()
+        return True
+
+    def _check_feasible(self) -> None:
+        """PX4's feasibility check of a new mission (MIS_DIST_1WP), said as PX4's navigator says it."""
+        fc = self.vehicle.fc
+        lat, lon, _ = fc.global_from_local(fc.est.pos) if fc.est.position_ok else fc.home_geo
+        self.infeasible = first_waypoint_too_far(fc.mission.items, lat, lon, self._param("MIS_DIST_1WP"))
+        if self.infeasible:
+            self.bridge.statustext(mav.MAV_SEVERITY_CRITICAL, self.infeasible + "\t")
 
     def mission_current(self, status: VehicleStatus) -> tuple[int, int, int, int]:
         """MISSION_CURRENT as PX4: seq from 0, total = the item count, the mission state and mode."""

@@ -56,18 +56,20 @@ class RunOptions:
 
 def build_simulation(opts: RunOptions, home_override: tuple[float, float, float] | None = None) -> Simulation:
     """A Simulation configured from the options (parameter file applied, all or nothing)."""
-    home = opts.home or home_override or DEFAULT_HOME
+    specs = parameter_specs()
+    default_home: tuple[float, ...] = DEFAULT_HOME
+    if opts.flavour != "ardupilot":   # that flavour's settings and its SITL's home (mavlink_bridge.dialect)
+        from mavlink_bridge.dialect import dialect_named
+
+        specs += dialect_named(opts.flavour).extra_params
+        default_home = dialect_named(opts.flavour).default_home
+    home = opts.home or home_override or default_home
     lat, lon, alt = home[0], home[1], home[2]
     heading = home[3] if len(home) > 3 else 0.0
     wind = WindModel()
     if opts.wind:
         w = opts.wind
         wind = WindModel(speed=w[0], direction_deg=w[1], gust=w[2] if len(w) > 2 else 0.0)
-    specs = parameter_specs()
-    if opts.flavour != "ardupilot":   # the settings only that flavour's behaviours use (mavlink_bridge.dialect)
-        from mavlink_bridge.dialect import dialect_named
-
-        specs += dialect_named(opts.flavour).extra_params
     params = ParamRegistry(specs, airframe=opts.airframe)
     if opts.params_file:
         apply_parm(params, opts.params_file)

@@ -91,6 +91,9 @@ class FlightController:
         self.landed_state = LandedState.ON_GROUND
         self.taking_off = False
         self.takeoff_alt = 0.0
+        # A GUIDED position target above the ground takes off towards it (PX4's OFFBOARD); ArduCopter
+        # needs a takeoff first.
+        self.takeoff_on_setpoint = False
         self.pilot: Sticks | None = None
         self.pilot_time = -math.inf
         self.target = AttitudeTarget(0.0, 0.0, 0.0, 0.0, 0.0)

@@ -15,6 +15,7 @@ from vfc.control.trajectory import SpeedLimits
 from vfc.mission.executor import MissionCallbacks, MissionExecutor, MissionState
 from vfc.mission.geo import heading_from_compass_deg
 from vfc.mission.items import Cmd, Frame, Mission, MissionItem
+from vfc.orbit import Orbit, OrbitRequest
 from vfc.types import ACCEPTED, CommandResult, LandedState, Mode, Result, Severity, Sticks
 
 if TYPE_CHECKING:
@@ -23,6 +24,10 @@ if TYPE_CHECKING:
 STICK_DEADZONE = 0.1
 GUIDED_VELOCITY_TIMEOUT = 3.0    # s a velocity setpoint lasts without a refresh (ArduCopter's 3 s)
 GUIDED_ATTITUDE_TIMEOUT = 1.0    # s an attitude setpoint lasts without a refresh
+# m a position target must lie above the landed vehicle to take it off (``takeoff_on_setpoint``; PX4's
+# MulticopterPositionControl takes off on any setpoint above: this margin keeps estimator noise on the
+# ground from doing it).
+SETPOINT_LIFTOFF_HEIGHT = 0.1
 
 
 def _deadzone(v: float) -> float:
@@ -197,13 +202,34 @@ class Guided(ModeHandler):
         super().__init__(fc)
         self.attitude_target: tuple[float, float, float, float] | None = None
         self.attitude_deadline = 0.0
+        self.orbit: Orbit | None = None
 
-    def goto(self, target: tuple[float, float, float], yaw: float | None = None) -> CommandResult:
-        """Fly to ``target`` (ENU, m) and hold there; optionally turn to ``yaw`` [rad ENU]."""
+    def start_orbit(self, req: OrbitRequest) -> CommandResult:
+        """Fly PX4's Orbit (vfc.orbit); any other target or a hold ends it."""
         fc = self.fc
         if not fc.armed or fc.landed:
             return CommandResult(Result.TEMPORARILY_REJECTED, "not flying (take off first)")
         self.attitude_target = None
+        self.orbit = Orbit(fc, req)
+        return ACCEPTED
+
+    @property
+    def orbiting(self) -> bool:
+        """An orbit is being flown (or approached)."""
+        return self.orbit is not None
+
+    def goto(self, target: tuple[float, float, float], yaw: float | None = None) -> CommandResult:
+        """Fly to ``target`` (ENU, m) and hold there; optionally turn to ``yaw`` [rad ENU]."""
+        fc = self.fc
+        if fc.armed and fc.landed and fc.takeoff_on_setpoint and \
+                target[2] - fc.est.pos[2] > SETPOINT_LIFTOFF_HEIGHT:
+            r = fc.start_takeoff(target[2] - fc.home_local[2])   # PX4: OFFBOARD takes off to its setpoint
+            if not r.ok:
+                return r
+        if not fc.armed or fc.landed:
+            return CommandResult(Result.TEMPORARILY_REJECTED, "not flying (take off first)")
+        self.attitude_target = None
+        self.orbit = None
         fc.guidance.goto(target)
         if yaw is not None:
             fc.guidance.face(yaw)
@@ -216,6 +242,7 @@ class Guided(ModeHandler):
         if not fc.armed or fc.landed:
             return CommandResult(Result.TEMPORARILY_REJECTED, "not flying (take off first)")
         self.attitude_target = None
+        self.orbit = None
         fc.guidance.velocity(vel, GUIDED_VELOCITY_TIMEOUT)
         if yaw is not None or yaw_rate is not None:
             fc.guidance.face(yaw, yaw_rate or 0.0)
@@ -227,6 +254,7 @@ class Guided(ModeHandler):
         if not fc.armed:
             return CommandResult(Result.TEMPORARILY_REJECTED, "not armed")
         self.attitude_target = (roll, pitch, yaw, thrust_fraction)
+        self.orbit = None
         self.attitude_deadline = fc.time + GUIDED_ATTITUDE_TIMEOUT
         return ACCEPTED
 
@@ -246,6 +274,8 @@ class Guided(ModeHandler):
                 return
         if fc.taking_off:
             fc.takeoff_complete()
+        if self.orbit is not None and not self.orbit.update():
+            self.orbit = None
         fc.fly_reference(dt)
 
 

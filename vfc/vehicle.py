@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING
 from vfc import modes
 from vfc.mission.items import Mission
 from vfc.mission.validate import MissionLimits, MissionRejected, validate_mission
+from vfc.orbit import OrbitRequest, clamp_request
 from vfc.types import ACCEPTED, CommandResult, Mode, Result, Sticks, VehicleStatus
 
 if TYPE_CHECKING:
@@ -144,6 +145,18 @@ class Vehicle:
             return CommandResult(Result.DENIED, f"velocity target {speed:.4g} m/s, above the "
                                                 f"{LIMITS.max_speed:g} m/s limit")
         return g.velocity(velocity, yaw, yaw_rate)
+
+    def orbit(self, req: OrbitRequest, max_radius: float) -> CommandResult:
+        """GUIDED: fly PX4's Orbit (vfc.orbit), the radius at most ``max_radius`` [m]."""
+        g = self._guided()
+        if g is None:
+            return CommandResult(Result.DENIED, "needs GUIDED mode")
+        if not _finite(*req.center, req.radius, req.speed) or req.radius == 0:
+            return CommandResult(Result.DENIED, "orbit centre, radius or speed not finite (or radius 0)")
+        why = self._out_of_reach("orbit centre", req.center)
+        if why is not None:
+            return CommandResult(Result.DENIED, why)
+        return g.start_orbit(clamp_request(req, max_radius))
 
     def set_attitude(self, roll: float, pitch: float, yaw: float, thrust_fraction: float) -> CommandResult:
         """GUIDED: fly given angles [rad] and thrust fraction [0, 1] for 1 s unless refreshed."""
