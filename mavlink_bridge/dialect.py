@@ -133,6 +133,7 @@ PX4_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("MC_ORBIT_RAD_MAX", 1000.0, 1.0, 10000.0, "m", "Largest radius of an orbit (DO_ORBIT)"),
     ParamSpec("MC_ORBIT_YAW_MOD", 0, 0, 4, "", "Orbit heading when DO_ORBIT gives none: 0 front to centre, "
               "1 initial heading, 2 uncontrolled, 3 front tangent to the circle, 4 RC controlled", INT),
+    ParamSpec("SYS_FAILURE_EN", 0, 0, 1, "", "1: MAV_CMD_INJECT_FAILURE is obeyed (SITL failure injection)", INT),
     ParamSpec("MIS_DIST_1WP", 900.0, 0.0, 10000.0, "m", "A mission whose first waypoint is this far from the "
               "vehicle or farther cannot be flown (0: no check)"),
     ParamSpec("CAL_GYRO0_ID", 1310988, 1310988, 1310988, "", "Gyro 0 device id (simulated, calibrated)", INT),

@@ -60,7 +60,7 @@ from vfc.mission.executor import CONDITION_COMMANDS, NAV_COMMANDS, MissionState
 from vfc.mission.feasibility import first_waypoint_too_far
 from vfc.mission.items import Cmd
 from vfc.orbit import OrbitRequest, OrbitYaw
-from vfc.types import CommandResult, Event, Mode, Result, Severity, VehicleStatus
+from vfc.types import POSITION_MODES, CommandResult, Event, Mode, Result, Severity, VehicleStatus
 
 if TYPE_CHECKING:
     from mavlink_bridge.bridge import MavlinkBridge
@@ -75,6 +75,18 @@ NO_MISSION_TOTAL = 65535     # MISSION_CURRENT.total without a mission (PX4: UIN
 RELATIVE_FRAMES = frozenset({mav.MAV_FRAME_GLOBAL_RELATIVE_ALT, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT})
 MANUAL_MODES = frozenset({Mode.STABILIZE, Mode.ALT_HOLD, Mode.LOITER, Mode.POSHOLD})
 PREVENTS_ARMING = frozenset({PX4_AUTO_TAKEOFF, PX4_AUTO_LAND, PX4_AUTO_RTL})   # PX4's modePreventsArming
+
+# MAV_CMD_INJECT_FAILURE (FAILURE_UNIT, FAILURE_TYPE) -> the simulator's SIM_* settings (vfc.sitl) that are
+# that failure; instance (param3) is the motor, 1-based, for SYSTEM_MOTOR.
+_FAILURES: dict[tuple[int, int], Callable[[int], dict[str, float]]] = {
+    (mav.FAILURE_UNIT_SENSOR_GPS, mav.FAILURE_TYPE_OFF): lambda i: {"SIM_GPS_DISABLE": 1},
+    (mav.FAILURE_UNIT_SENSOR_GPS, mav.FAILURE_TYPE_OK): lambda i: {"SIM_GPS_DISABLE": 0},
+    (mav.FAILURE_UNIT_SENSOR_BARO, mav.FAILURE_TYPE_OFF): lambda i: {"SIM_BARO_DISABLE": 1},
+    (mav.FAILURE_UNIT_SENSOR_BARO, mav.FAILURE_TYPE_OK): lambda i: {"SIM_BARO_DISABLE": 0},
+    (mav.FAILURE_UNIT_SYSTEM_MOTOR, mav.FAILURE_TYPE_OFF): lambda i: {"SIM_ENGINE_FAIL": i - 1, "SIM_ENGINE_MUL": 0.0},
+    (mav.FAILURE_UNIT_SYSTEM_MOTOR, mav.FAILURE_TYPE_OK): lambda i: {"SIM_ENGINE_FAIL": -1, "SIM_ENGINE_MUL": 1.0},
+}
+MOTORS = 4
 
 # COM_OBL_RC_ACT value -> failsafe action.
 OFFBOARD_LOSS_ACTIONS = {0: "position", 1: "altitude", 2: "stabilized", 3: "return", 4: "land", 5: "hold",
@@ -117,6 +129,7 @@ class Px4Flavour(Flavour):
         self._current_seq: int | None = None
         self._after_disarm = PX4_AUTO_LOITER         # the mode a disarm returns to (PX4's user intention)
         self._was_armed = False
+        self._back_pending = False                   # the return after a disarm waits for its mode to allow it
         self._watch_ticks = 1
 
     # --- wiring ------------------------------------------------------------------------------------------
@@ -160,6 +173,7 @@ class Px4Flavour(Flavour):
             mav.MAV_CMD_DO_REPOSITION: lambda c, p: self._cmd_reposition(c),
             mav.MAV_CMD_MISSION_START: lambda c, p: self._cmd_mission_start(c),
             mav.MAV_CMD_DO_ORBIT: lambda c, p: self._cmd_orbit(c),
+            mav.MAV_CMD_INJECT_FAILURE: lambda c, p: self._cmd_inject_failure(c),
             mav.MAV_CMD_NAV_LAND: lambda c, p: self.set_mode(PX4_AUTO_LAND),
             mav.MAV_CMD_NAV_RETURN_TO_LAUNCH: lambda c, p: self.set_mode(PX4_AUTO_RTL),
             mav.MAV_CMD_NAV_LOITER_UNLIM: lambda c, p: self.set_mode(PX4_AUTO_LOITER),
@@ -358,6 +372,23 @@ class Px4Flavour(Flavour):
             self._booted = True
         return r
 
+    def _cmd_inject_failure(self, c: Command) -> CommandResult:
+        """INJECT_FAILURE: param1 FAILURE_UNIT, param2 FAILURE_TYPE, param3 instance (motor 1..4). Refused
+        (DENIED) while SYS_FAILURE_EN is 0, as PX4; the failures the simulator has (GPS and barometer off,
+        a motor off, each undone by FAILURE_TYPE_OK) set its SIM_* settings; others are UNSUPPORTED."""
+        if not self._param("SYS_FAILURE_EN"):
+            return _result(Result.DENIED, "failure injection is disabled (SYS_FAILURE_EN 0)")
+        unit, kind, instance = (int(x) if math.isfinite(x) else -1 for x in c.params[:3])
+        make = _FAILURES.get((unit, kind))
+        if make is None:
+            return _result(Result.UNSUPPORTED, f"failure unit {unit} type {kind} is not simulated")
+        if unit == mav.FAILURE_UNIT_SYSTEM_MOTOR and kind == mav.FAILURE_TYPE_OFF and not 1 <= instance <= MOTORS:
+            return _result(Result.UNSUPPORTED, f"motor {instance}: one motor 1..{MOTORS} can fail")
+        params = self.vehicle.params
+        for name, value in make(instance).items():
+            params.set(name, value)
+        return _result(Result.ACCEPTED)
+
     # --- setpoints and pilot input ----------------------------------------------------------------------
     def accept_setpoint(self, now: float) -> bool:
         """Every setpoint counts for the stream; it is flown only in OFFBOARD."""
@@ -440,8 +471,7 @@ class Px4Flavour(Flavour):
     def _watch_mission(self) -> None:
         fc = self.vehicle.fc
         runner = fc.mission_runner
-        if self._new_mission() and fc.mode is Mode.AUTO and fc.mission.items and not self.infeasible:
-            runner.start()                    # PX4 flies a mission uploaded in AUTO.MISSION at once
+        self._new_mission()
         running = fc.mode is Mode.AUTO and runner.executor.state is MissionState.RUNNING
         if running and self.finished:         # flown again from the start
             self.finished, self.reached = False, -1
@@ -459,6 +489,8 @@ class Px4Flavour(Flavour):
         self._mission = fc.mission
         self.reached, self._reached_repeats, self.finished = -1, REACHED_REPEATS, False
         self._check_feasible()
+        if fc.mode is Mode.AUTO and fc.mission.items and not self.infeasible:
+            fc.mission_runner.start()         # PX4 flies a mission uploaded in AUTO.MISSION at once
         return True
 
     def _check_feasible(self) -> None:
@@ -493,9 +525,14 @@ class Px4Flavour(Flavour):
         fc = self.vehicle.fc
         target = self._after_disarm
         mode = PX4_ACCEPTED[target]
-        if self._custom(fc.mode) != target and fc.set_mode(mode, "disarmed").ok:
+        self._back_pending = False
+        if self._custom(fc.mode) == target:
+            return
+        if fc.set_mode(mode, "disarmed").ok:
             self.offboard = target == PX4_OFFBOARD
             self.requested = (target, mode)
+        else:
+            self._back_pending = True   # e.g. Hold without a position: again once it can be entered
 
     # --- every round -----------------------------------------------------------------------------------
     def pump(self, now: float) -> None:
@@ -512,7 +549,8 @@ class Px4Flavour(Flavour):
         if not self._booted:   # boot into Hold once there is a position (unless told otherwise first)
             self._booted = fc.armed or fc.mode is not Mode.STABILIZE or (
                 fc.est.position_ok and fc.set_mode(Mode.GUIDED, "boot: Hold").ok)
-        if self._was_armed and not fc.armed:
+        if not fc.armed and (self._was_armed or (self._back_pending and (
+                fc.est.position_ok or PX4_ACCEPTED[self._after_disarm] not in POSITION_MODES))):
             self._back_after_disarm()
         self._was_armed = fc.armed
         self._watch_setpoints(now)

@@ -169,31 +169,48 @@ def fly(c: Px4Client, gcs: MavlinkClient, kit) -> tuple[dict[str, float], dict[s
     return m, v
 
 
-@pytest.fixture(scope="module")
-def flight(launch_vehicle_module, protocol_kit, tmp_path_factory):
-    """The flight: (marks, MAVSDK values, the log read after the run)."""
-    log_dir = tmp_path_factory.mktemp("px4_user_logs")
-    vehicle = launch_vehicle_module.start(speedup=SPEEDUP, links=2,
-                                          args=["--flavour", "px4", "--log-dir", str(log_dir)])
+def logged_flight(launcher, log_dir: Path, fly_with, links: int = 1):
+    """Start ``vfc run --flavour px4`` logging into ``log_dir``, fly ``fly_with(client, vehicle)`` with a
+    MAVSDK client, stop the vehicle and return (what ``fly_with`` returned, the run's log)."""
+    vehicle = launcher.start(speedup=SPEEDUP, links=links, args=["--flavour", "px4", "--log-dir", str(log_dir)])
     c = _start_client(vehicle)
-    gcs = MavlinkClient(vehicle.ports[1])
     try:
-        marks, values = fly(c, gcs, protocol_kit)
+        result = fly_with(c, vehicle)
     except Exception as err:
         print(vehicle.describe())
         raise AssertionError(f"{err}\n{c.state()}") from err
     finally:
-        gcs.close()
         c.close()
         vehicle.stop()
     (path,) = sorted(Path(log_dir).glob("*.mcap"))
-    return marks, values, logs.read(path)
+    return result, logs.read(path)
+
+
+def _fly_with_gcs(c: Px4Client, vehicle, kit):
+    gcs = MavlinkClient(vehicle.ports[1])
+    try:
+        return fly(c, gcs, kit)
+    finally:
+        gcs.close()
+
+
+@pytest.fixture(scope="module")
+def flight(launch_vehicle_module, protocol_kit, tmp_path_factory):
+    """The flight: (marks, MAVSDK values, the log read after the run)."""
+    (marks, values), log = logged_flight(launch_vehicle_module, tmp_path_factory.mktemp("px4_user_logs"),
+                                         lambda c, vehicle: _fly_with_gcs(c, vehicle, protocol_kit), links=2)
+    return marks, values, log
+
+
+def window(log, topic: str, start: float, end: float) -> dict[str, np.ndarray]:
+    """The samples of numeric channel ``topic`` with ``start`` <= t <= ``end`` (simulated seconds)."""
+    s = log.series(topic)
+    keep = (s["t"] >= start) & (s["t"] <= end)
+    return {k: a[keep] for k, a in s.items()}
 
 
 def _truth(log, start: float, end: float) -> dict[str, np.ndarray]:
-    s = log.series("/vehicle/state")
-    keep = (s["t"] >= start) & (s["t"] <= end)
-    return {k: a[keep] for k, a in s.items()}
+    return window(log, "/vehicle/state", start, end)
 
 
 @pytest.mark.timeout(240)
