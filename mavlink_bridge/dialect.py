@@ -105,7 +105,7 @@ PX4_ALIASES: tuple[ParamAlias, ...] = (
                          "gives none (PILOT_TKOFF_ALT)"), "PILOT_TKOFF_ALT", scale=0.01, zero=2.5),
     ParamAlias(ParamSpec("MPC_XY_CRUISE", 5.0, 0.2, 20.0, "m/s", "Horizontal speed in missions, Hold "
                          "repositions and RTL (WPNAV_SPEED)"), "WPNAV_SPEED", scale=0.01),
-    ParamAlias(ParamSpec("RTL_RETURN_ALT", 15.0, 2.0, 3000.0, "m", "Altitude above home RTL climbs to before "
+    ParamAlias(ParamSpec("RTL_RETURN_ALT", 60.0, 2.0, 3000.0, "m", "Altitude above home RTL climbs to before "
                          "it returns (RTL_ALT)"), "RTL_ALT", scale=0.01),
     ParamAlias(ParamSpec("NAV_DLL_ACT", 2, 0, 3, "", "Data link (ground station) loss action: 0 disabled, "
                          "1 Hold, 2 Return, 3 Land (FS_GCS_ENABLE)", INT), "FS_GCS_ENABLE",
@@ -238,6 +238,7 @@ class Dialect:
         param_aliases: this autopilot's names for registry parameters (served besides the registry's own).
         extra_params: parameters only this flavour's behaviours use (the composition root adds them).
         default_home: lat, lon, alt AMSL, heading deg this autopilot's SITL boots at without ``--home``.
+        param_defaults: registry parameter -> this autopilot's default, where it differs from ArduCopter's.
         flavour: builds the behaviours (``Flavour`` subclass or factory taking the bridge).
     """
 
@@ -255,6 +256,7 @@ class Dialect:
     param_aliases: tuple[ParamAlias, ...] = ()
     extra_params: tuple[ParamSpec, ...] = ()
     default_home: tuple[float, float, float, float] = (-35.363261, 149.165230, 584.0, 353.0)   # SITL's CMAC
+    param_defaults: dict[str, float] = field(default_factory=dict)
     flavour: Callable[[MavlinkBridge], Flavour] = Flavour
 
     def custom_mode(self, mode: Mode) -> int:
@@ -335,6 +337,7 @@ PX4 = Dialect(
     extra_params=PX4_PARAMS,
     # PX4 SITL's PX4_HOME_LAT/LON/ALT (Tools/simulation: Zurich, 488 m), facing north.
     default_home=(47.397742, 8.545594, 488.0, 0.0),
+    param_defaults={"RTL_ALT": 6000.0},   # PX4's RTL_RETURN_ALT default, 60 m
     flavour=_px4_flavour,
 )
 

@@ -15,7 +15,7 @@ import signal
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from sim.environment import WindModel
@@ -61,8 +61,10 @@ def build_simulation(opts: RunOptions, home_override: tuple[float, float, float]
     if opts.flavour != "ardupilot":   # that flavour's settings and its SITL's home (mavlink_bridge.dialect)
         from mavlink_bridge.dialect import dialect_named
 
-        specs += dialect_named(opts.flavour).extra_params
-        default_home = dialect_named(opts.flavour).default_home
+        dialect = dialect_named(opts.flavour)
+        specs = [replace(spec, default=dialect.param_defaults[spec.name]) if spec.name in dialect.param_defaults
+                 else spec for spec in specs] + list(dialect.extra_params)
+        default_home = dialect.default_home
     home = opts.home or home_override or default_home
     lat, lon, alt = home[0], home[1], home[2]
     heading = home[3] if len(home) > 3 else 0.0

@@ -110,6 +110,8 @@ def fly(c: Px4Client, gcs: MavlinkClient, kit) -> tuple[dict[str, float], dict[s
     wait(lambda: c.ready() and c.truths and c.mode() == FlightMode.HOLD, PHASE_TIMEOUT,
          "health_all_ok, is_armable, the truth and the boot into Hold", c.state)
     v["home"] = c.telemetry.home()
+    v["RTL_RETURN_ALT"] = c.param.get_param_float("RTL_RETURN_ALT")
+    v["MPC_XY_CRUISE"] = c.param.get_param_float("MPC_XY_CRUISE")
 
     # A mission planned at ArduPilot's home: stored, not startable.
     far = PlanItem(latitude_deg=CMAC[0], longitude_deg=CMAC[1], relative_altitude_m=10.0, speed_m_s=5.0,
@@ -221,6 +223,15 @@ def test_boots_at_px4_sitl_home(flight):
     assert abs(home.latitude_deg - PX4_HOME[0]) <= 1e-7 and abs(home.longitude_deg - PX4_HOME[1]) <= 1e-7
     assert home.absolute_altitude_m == pytest.approx(PX4_HOME[2], abs=0.01)
     assert log.run["home_resolved"] == pytest.approx(list(PX4_HOME), abs=1e-7)
+
+
+@pytest.mark.timeout(240)
+def test_px4_defaults(flight):
+    """PX4's defaults through MAVSDK's param plugin: RTL_RETURN_ALT 60 m (ArduCopter's RTL_ALT is 15 m),
+    MPC_XY_CRUISE 5 m/s; the run's logged parameters hold the setting the vehicle flies (RTL_ALT 6000 cm)."""
+    _, v, log = flight
+    assert v["RTL_RETURN_ALT"] == pytest.approx(60.0) and v["MPC_XY_CRUISE"] == pytest.approx(5.0)
+    assert log.params["RTL_ALT"] == pytest.approx(6000.0)
 
 
 @pytest.mark.timeout(240)
