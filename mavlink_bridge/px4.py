@@ -214,7 +214,7 @@ class Px4Flavour(Flavour):
             self._new_mission()               # one uploaded since the last round is checked first
         if custom == PX4_AUTO_MISSION and self.infeasible:   # Commander::printRejectMode
             self.bridge.statustext(mav.MAV_SEVERITY_CRITICAL, "Switching to Mission is currently not available\t")
-            return _result(Result.TEMPORARILY_REJECTED, self.infeasible)
+            return _result(Result.TEMPORARILY_REJECTED)   # no reason: PX4's two texts have said it
         was_offboard = self.offboard or self._custom(fc.mode) == PX4_POSCTL_ORBIT
         r = self.vehicle.set_mode(mode)
         if not r.ok:

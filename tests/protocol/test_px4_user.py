@@ -249,6 +249,7 @@ def test_first_waypoint_too_far_is_refused(flight):
     got = int(said[0].split(": ")[1].split("m,")[0])
     assert abs(got - dist) <= dist * 1e-3 and said[0].endswith("m, 900 max\t"), said
     assert "Switching to Mission is currently not available\t" in texts, texts
+    assert not [t for t in texts if t.startswith("DO_SET_MODE") or t.startswith("MISSION_START")], texts
     assert v["far_armed"] is False
     t = _truth(log, m["far_mission"], m["far_mission_end"])
     assert len(t["t"]) > 10 and float(np.max(t["z"])) < 0.2
