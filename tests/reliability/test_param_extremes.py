@@ -13,9 +13,10 @@ from vfc.types import Mode
 
 def test_extreme_param_values_never_stop_the_vehicle():
     """Every parameter (the SIM_ faults aside) set by the unranged PARAM_SET path to its storage type's
-    extremes, -1 and 0 in turn on a copy of one hovering vehicle: each value is stored or refused with a ParamError, and 0.5 s of flight
-    after it (200 attitude ticks, 25 of navigation, 5 of failsafes: every task the value reaches runs) raise
-    nothing (a value the controller cannot fly with is refused, ``ParamRegistry.validators``)."""
+    extremes, -1 and 0 in turn on a copy of one hovering vehicle: each value is stored or refused with a
+    ParamError, and 0.5 s of flight after it (200 attitude ticks, 25 of navigation, 5 of failsafes: every
+    task the value reaches runs) raise nothing (a value the controller cannot fly with is refused,
+    ``ParamRegistry.validators``)."""
     from vfc.params import ParamError
     from vfc.sitl import SimConfig, Simulation
 
