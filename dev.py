@@ -23,7 +23,7 @@ ROOT = Path(__file__).resolve().parent
 VENV = ROOT / ".venv"
 STAMP = VENV / ".dev-stamp"
 BIN = VENV / ("Scripts" if os.name == "nt" else "bin")
-INSTALL_INPUTS = ("pyproject.toml", "setup.py", "sim/_kernel.c", "vfc/_fastpath.c")
+INSTALL_INPUTS = ("pyproject.toml", "setup.py", "sim/_kernel.c", "vfc/_fastpath.c", "vfc/_estimator.c")
 
 
 def _fingerprint(extra: str) -> str:

@@ -1,9 +1,9 @@
 """Build hook for the optional compiled extensions: the physics kernel (``sim._kernel``) and the attitude
-loop's fast path (``vfc._fastpath``).
+loop's fast path (``vfc._fastpath``) and the estimator's (``vfc._estimator``).
 
-Everything else is declared in ``pyproject.toml``. Both C extensions are optional: without a C compiler
+Everything else is declared in ``pyproject.toml``. All C extensions are optional: without a C compiler
 the install still succeeds, ``sim`` falls back to its plain-Python integrator and ``vfc`` to its Python
-attitude laws (slower, same results).
+attitude laws and estimator filters (slower, same results).
 """
 
 from setuptools import Extension, setup
@@ -15,5 +15,6 @@ setup(
     ext_modules=[
         Extension("sim._kernel", sources=["sim/_kernel.c"], extra_compile_args=CFLAGS, optional=True),
         Extension("vfc._fastpath", sources=["vfc/_fastpath.c"], extra_compile_args=CFLAGS, optional=True),
+        Extension("vfc._estimator", sources=["vfc/_estimator.c"], extra_compile_args=CFLAGS, optional=True),
     ]
 )

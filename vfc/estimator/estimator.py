@@ -41,6 +41,7 @@ from sim.rotation import euler_from_quat, wrap_pi
 from sim.sensors import BaroSample, GpsFix, GpsSample, SensorReadings
 from vfc.estimator.attitude import AttitudeFilter
 from vfc.estimator.config import DEFAULT_CONFIG, EstimatorConfig
+from vfc.estimator.fastpath import compiled as _fast
 from vfc.estimator.health import SensorWatch
 from vfc.estimator.kalman import POSITION, VELOCITY, AxisKalman
 from vfc.types import NavEstimate
@@ -117,6 +118,7 @@ class Estimator:
         self.north = AxisKalman(c.horiz_accel_psd, c.horiz_bias_psd)
         self.up = AxisKalman(c.vert_accel_psd, c.vert_bias_psd)
         self.watch = SensorWatch()
+        self.use_fastpath = True   # False: the per-tick filters run in Python only (the reference)
         self.time = 0.0
         self.initialised = False
         self.estimate = NavEstimate(attitude_ok=False, altitude_ok=False, position_ok=False)
@@ -201,18 +203,25 @@ class Estimator:
         att = self.attitude
         watch = self.watch
         imu = readings.imu
-        if imu is not None:
-            fwx, fwy, fwz = att.update(imu.gyro, imu.accel, dt)
-            acc = self._acc_in = (fwx, fwy, fwz - c.gravity)
+        if imu is not None and _fast is not None and self.use_fastpath:
+            # The same as the branch below, in one C call (vfc.estimator.fastpath).
+            live = self._horizontal_live
+            self._acc_in = _fast.imu_step(att, imu.gyro, imu.accel, dt, c.gravity, self.up,
+                                          self.east if live else None, self.north if live else None)
             watch.imu = t
-        elif t - watch.imu <= c.imu_timeout:
-            acc = self._acc_in     # a missed sample: hold the last one
         else:
-            acc = self._acc_in = (self.east.b, self.north.b, self.up.b)   # no IMU: no acceleration
-        self.up.predict(acc[2], dt)
-        if self._horizontal_live:
-            self.east.predict(acc[0], dt)
-            self.north.predict(acc[1], dt)
+            if imu is not None:
+                fwx, fwy, fwz = att.update(imu.gyro, imu.accel, dt)
+                acc = self._acc_in = (fwx, fwy, fwz - c.gravity)
+                watch.imu = t
+            elif t - watch.imu <= c.imu_timeout:
+                acc = self._acc_in     # a missed sample: hold the last one
+            else:
+                acc = self._acc_in = (self.east.b, self.north.b, self.up.b)   # no IMU: no acceleration
+            self.up.predict(acc[2], dt)
+            if self._horizontal_live:
+                self.east.predict(acc[0], dt)
+                self.north.predict(acc[1], dt)
         if t >= self._gain_switch:
             self.finish_alignment()
         if t > self._comp_until:
@@ -241,9 +250,12 @@ class Estimator:
         c = self.config
         e, n, u, att, watch = self.east, self.north, self.up, self.attitude, self.watch
         acc = self._acc_in
+        if _fast is not None and self.use_fastpath:
+            euler = _fast.euler_from_quat(att.qw, att.qx, att.qy, att.qz)
+        else:
+            euler = euler_from_quat((att.qw, att.qx, att.qy, att.qz))
         return NavEstimate(
-            (e.p, n.p, u.p), (e.v, n.v, u.v), (acc[0] - e.b, acc[1] - n.b, acc[2] - u.b),
-            euler_from_quat((att.qw, att.qx, att.qy, att.qz)), att.rates,
+            (e.p, n.p, u.p), (e.v, n.v, u.v), (acc[0] - e.b, acc[1] - n.b, acc[2] - u.b), euler, att.rates,
             self._heading_set and t >= c.att_ok_time and t - watch.imu <= c.imu_timeout
             and att.err_x * att.err_x + att.err_y * att.err_y < self._err_limit2,
             self._baro_ref is not None and t - watch.baro <= c.baro_timeout,

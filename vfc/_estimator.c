@@ -1,0 +1,327 @@
+/* vfc._estimator: the estimator's per-IMU-sample work in C, the same arithmetic as the Python reference.
+ *
+ *   mahony_update(att, gyro, accel, dt)    = AttitudeFilter.update       (vfc/estimator/attitude.py)
+ *   imu_step(att, gyro, accel, dt, gravity, up, east, north)
+ *                                          = AttitudeFilter.update, then AxisKalman.predict of the up axis
+ *                                            and (east, north not None) of the horizontal axes with the
+ *                                            world-frame kinematic acceleration (fwx, fwy, fwz - gravity),
+ *                                            which it returns                (vfc/estimator/estimator.py)
+ *   euler_from_quat(w, x, y, z)            = sim.rotation.euler_from_quat
+ *
+ * The state stays in the Python objects (AttitudeFilter's and AxisKalman's slots): these functions read it
+ * and write it back, so the Python classes remain the one definition of the filters and the reference the
+ * tests compare against (tests/unit/test_estimator_fastpath.py: equal with ==).
+ *
+ * Every expression is written in the order Python evaluates it (a * b * c is (a * b) * c, a + b + c is
+ * (a + b) + c), and setup.py builds with -std=c99, under which GCC does not contract a * b + c into a fused
+ * multiply-add; sqrt, atan2 and asin are the libm functions Python's math module calls. A division by zero
+ * that would raise ZeroDivisionError in Python raises it here too (before any state is written).
+ *
+ * Builds against CPython 3.10-3.13.
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <math.h>
+
+/* Attribute names, interned once at import. */
+enum {
+    A_QW, A_QX, A_QY, A_QZ, A_BX, A_BY, A_BZ, A_COMP_X, A_COMP_Y, A_ERR_X, A_ERR_Y, A_YAW_ERR, A_GRAVITY,
+    A_GATE_SCALE, A_KI, A_KP, A_RATES, A_P, A_V, A_B, A_COUNT
+};
+static const char *const attr_text[A_COUNT] = {
+    "qw", "qx", "qy", "qz", "bx", "by", "bz", "comp_x", "comp_y", "err_x", "err_y", "yaw_err", "gravity",
+    "gate_scale", "ki", "kp", "rates", "p", "v", "b",
+};
+static PyObject *attr[A_COUNT];
+
+static const double TILT_TAU = 1.0;   /* s, attitude.py's _TILT_TAU */
+
+/* ---------------------------------------------------------------------------------------------------------
+ * Argument and attribute handling.
+ */
+
+/* A real number as Python arithmetic would see it (int or float); a TypeError names it. */
+static int to_double(PyObject *o, const char *name, double *out)
+{
+    if (PyFloat_CheckExact(o)) {
+        *out = PyFloat_AS_DOUBLE(o);
+        return 0;
+    }
+    *out = PyFloat_AsDouble(o);
+    if (*out == -1.0 && PyErr_Occurred()) {
+        if (PyErr_ExceptionMatches(PyExc_TypeError)) {
+            PyErr_Format(PyExc_TypeError, "%s must be a real number, not %.100s", name, Py_TYPE(o)->tp_name);
+        }
+        return -1;
+    }
+    return 0;
+}
+
+static int get_d(PyObject *obj, int which, double *out)
+{
+    PyObject *o = PyObject_GetAttr(obj, attr[which]);
+    if (o == NULL) return -1;
+    int rc = to_double(o, attr_text[which], out);
+    Py_DECREF(o);
+    return rc;
+}
+
+static int set_d(PyObject *obj, int which, double value)
+{
+    PyObject *f = PyFloat_FromDouble(value);
+    if (f == NULL) return -1;
+    int rc = PyObject_SetAttr(obj, attr[which], f);
+    Py_DECREF(f);
+    return rc;
+}
+
+/* Exactly three real numbers from a sequence (a tuple takes the fast path); errors name the argument. */
+static int read3(PyObject *seq, const char *name, double *out)
+{
+    PyObject *fast = PyTuple_CheckExact(seq) ? (Py_INCREF(seq), seq) : PySequence_Fast(seq, "");
+    if (fast == NULL) {
+        PyErr_Format(PyExc_TypeError, "%s must be a sequence of 3 numbers, not %.100s", name,
+                     Py_TYPE(seq)->tp_name);
+        return -1;
+    }
+    if (PySequence_Fast_GET_SIZE(fast) != 3) {
+        PyErr_Format(PyExc_ValueError, "%s must have 3 values, got %zd", name, PySequence_Fast_GET_SIZE(fast));
+        Py_DECREF(fast);
+        return -1;
+    }
+    PyObject **items = PySequence_Fast_ITEMS(fast);
+    for (int i = 0; i < 3; i++) {
+        if (to_double(items[i], name, &out[i]) < 0) {
+            Py_DECREF(fast);
+            return -1;
+        }
+    }
+    Py_DECREF(fast);
+    return 0;
+}
+
+static PyObject *tuple3(double a, double b, double c)
+{
+    PyObject *t = PyTuple_New(3);
+    if (t == NULL) return NULL;
+    const double v[3] = {a, b, c};
+    for (int i = 0; i < 3; i++) {
+        PyObject *f = PyFloat_FromDouble(v[i]);
+        if (f == NULL) {
+            Py_DECREF(t);
+            return NULL;
+        }
+        PyTuple_SET_ITEM(t, i, f);
+    }
+    return t;
+}
+
+/* ---------------------------------------------------------------------------------------------------------
+ * AttitudeFilter.update, line by line. Writes the specific force in the world frame to fw.
+ */
+static int mahony(PyObject *att, PyObject *gyro_seq, PyObject *accel_seq, double dt, double *fw)
+{
+    double w, x, y, z, bx0, by0, bz0, comp_x, comp_y, err_x, err_y, yaw_err, gravity, gate_scale, ki0, kp;
+    double gyro[3], accel[3];
+    if (get_d(att, A_QW, &w) < 0 || get_d(att, A_QX, &x) < 0 || get_d(att, A_QY, &y) < 0
+        || get_d(att, A_QZ, &z) < 0 || get_d(att, A_COMP_X, &comp_x) < 0 || get_d(att, A_COMP_Y, &comp_y) < 0
+        || get_d(att, A_GRAVITY, &gravity) < 0 || get_d(att, A_GATE_SCALE, &gate_scale) < 0
+        || get_d(att, A_ERR_X, &err_x) < 0 || get_d(att, A_ERR_Y, &err_y) < 0
+        || get_d(att, A_YAW_ERR, &yaw_err) < 0 || get_d(att, A_KI, &ki0) < 0 || get_d(att, A_BX, &bx0) < 0
+        || get_d(att, A_BY, &by0) < 0 || get_d(att, A_BZ, &bz0) < 0 || get_d(att, A_KP, &kp) < 0) {
+        return -1;
+    }
+    if (read3(accel_seq, "accel", accel) < 0 || read3(gyro_seq, "gyro", gyro) < 0) return -1;
+
+    const double xx = x * x, yy = y * y, zz = z * z;
+    const double xy = x * y, xz = x * z, yz = y * z;
+    const double wx = w * x, wy = w * y, wz = w * z;
+    const double r00 = 1.0 - 2.0 * (yy + zz);
+    const double r01 = 2.0 * (xy - wz);
+    const double r02 = 2.0 * (xz + wy);
+    const double r10 = 2.0 * (xy + wz);
+    const double r11 = 1.0 - 2.0 * (xx + zz);
+    const double r12 = 2.0 * (yz - wx);
+    const double r20 = 2.0 * (xz - wy);
+    const double r21 = 2.0 * (yz + wx);
+    const double r22 = 1.0 - 2.0 * (xx + yy);
+    const double fx = accel[0], fy = accel[1], fz = accel[2];
+    const double fwx = r00 * fx + r01 * fy + r02 * fz;
+    const double fwy = r10 * fx + r11 * fy + r12 * fz;
+    const double fwz = r20 * fx + r21 * fy + r22 * fz;
+    const double ux = fwx - comp_x;
+    const double uy = fwy - comp_y;
+    const double n = sqrt(ux * ux + uy * uy + fwz * fwz);
+    const double weight = 1.0 - fabs(n - gravity) * gate_scale;
+    double ex, ey;
+    int tilt = weight > 0.0;
+    if (tilt) {
+        if (n == 0.0) {
+            PyErr_SetString(PyExc_ZeroDivisionError, "float division by zero");
+            return -1;
+        }
+        const double k = weight / n;
+        ex = uy * k;
+        ey = -ux * k;
+        const double c = dt / TILT_TAU;
+        err_x += (ex - err_x) * c;
+        err_y += (ey - err_y) * c;
+    } else {
+        ex = ey = 0.0;
+    }
+    const double ez = yaw_err;
+    const double ebx = r00 * ex + r10 * ey + r20 * ez;
+    const double eby = r01 * ex + r11 * ey + r21 * ez;
+    const double ebz = r02 * ex + r12 * ey + r22 * ez;
+    const double ki = ki0 * dt;
+    const double bx = bx0 - ki * ebx;
+    const double by = by0 - ki * eby;
+    const double bz = bz0 - ki * ebz;
+    double p = gyro[0] - bx, q = gyro[1] - by, r = gyro[2] - bz;
+    PyObject *rates = tuple3(p, q, r);
+    if (rates == NULL) return -1;
+    p += kp * ebx;
+    q += kp * eby;
+    r += kp * ebz;
+    const double h = 0.5 * dt;
+    const double nw = w - h * (x * p + y * q + z * r);
+    const double nx = x + h * (w * p + y * r - z * q);
+    const double ny = y + h * (w * q + z * p - x * r);
+    const double nz = z + h * (w * r + x * q - y * p);
+    const double norm = sqrt(nw * nw + nx * nx + ny * ny + nz * nz);
+    if (norm == 0.0) {
+        Py_DECREF(rates);
+        PyErr_SetString(PyExc_ZeroDivisionError, "float division by zero");
+        return -1;
+    }
+    const double s = 1.0 / norm;
+    int rc = PyObject_SetAttr(att, attr[A_RATES], rates);
+    Py_DECREF(rates);
+    if (rc < 0 || (tilt && (set_d(att, A_ERR_X, err_x) < 0 || set_d(att, A_ERR_Y, err_y) < 0))
+        || set_d(att, A_BX, bx) < 0 || set_d(att, A_BY, by) < 0 || set_d(att, A_BZ, bz) < 0
+        || set_d(att, A_QW, nw * s) < 0 || set_d(att, A_QX, nx * s) < 0 || set_d(att, A_QY, ny * s) < 0
+        || set_d(att, A_QZ, nz * s) < 0) {
+        return -1;
+    }
+    fw[0] = fwx;
+    fw[1] = fwy;
+    fw[2] = fwz;
+    return 0;
+}
+
+/* AxisKalman.predict: the state over dt with the acceleration a held constant. */
+static int axis_predict(PyObject *axis, double a, double dt)
+{
+    double p, v, b;
+    if (get_d(axis, A_P, &p) < 0 || get_d(axis, A_V, &v) < 0 || get_d(axis, A_B, &b) < 0) return -1;
+    const double u = a - b;
+    p += (v + 0.5 * u * dt) * dt;
+    if (set_d(axis, A_P, p) < 0 || set_d(axis, A_V, v + u * dt) < 0) return -1;
+    return 0;
+}
+
+/* ---------------------------------------------------------------------------------------------------------
+ * Module functions.
+ */
+
+static PyObject *py_mahony_update(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+{
+    double dt, fw[3];
+    if (nargs != 4) {
+        PyErr_Format(PyExc_TypeError, "mahony_update() takes 4 arguments (att, gyro, accel, dt), %zd given",
+                     nargs);
+        return NULL;
+    }
+    if (to_double(args[3], "dt", &dt) < 0 || mahony(args[0], args[1], args[2], dt, fw) < 0) return NULL;
+    return tuple3(fw[0], fw[1], fw[2]);
+}
+
+static PyObject *py_imu_step(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+{
+    double dt, gravity, fw[3];
+    if (nargs != 8) {
+        PyErr_Format(PyExc_TypeError, "imu_step() takes 8 arguments (att, gyro, accel, dt, gravity, up, east, "
+                     "north), %zd given", nargs);
+        return NULL;
+    }
+    PyObject *up = args[5], *east = args[6], *north = args[7];
+    if ((east == Py_None) != (north == Py_None)) {
+        PyErr_SetString(PyExc_TypeError, "east and north must both be axes or both be None");
+        return NULL;
+    }
+    if (to_double(args[3], "dt", &dt) < 0 || to_double(args[4], "gravity", &gravity) < 0) return NULL;
+    if (mahony(args[0], args[1], args[2], dt, fw) < 0) return NULL;
+    const double az = fw[2] - gravity;
+    if (axis_predict(up, az, dt) < 0) return NULL;
+    if (east != Py_None && (axis_predict(east, fw[0], dt) < 0 || axis_predict(north, fw[1], dt) < 0)) return NULL;
+    return tuple3(fw[0], fw[1], az);
+}
+
+/* Python's math.atan2 (CPython m_atan2): C99's atan2 except for its NaN and infinity conventions. */
+static double py_atan2(double y, double x)
+{
+    if (isnan(x) || isnan(y)) return Py_NAN;
+    if (isinf(y)) {
+        if (isinf(x)) {
+            if (copysign(1., x) == 1.) return copysign(0.25 * Py_MATH_PI, y);
+            return copysign(0.75 * Py_MATH_PI, y);
+        }
+        return copysign(0.5 * Py_MATH_PI, y);
+    }
+    if (isinf(x) || y == 0.) {
+        if (copysign(1., x) == 1.) return copysign(0., y);
+        return copysign(Py_MATH_PI, y);
+    }
+    return atan2(y, x);
+}
+
+static PyObject *py_euler_from_quat(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+{
+    static const char *const names[4] = {"w", "x", "y", "z"};
+    double v[4];
+    if (nargs != 4) {
+        PyErr_Format(PyExc_TypeError, "euler_from_quat() takes 4 arguments (w, x, y, z), %zd given", nargs);
+        return NULL;
+    }
+    for (int i = 0; i < 4; i++) {
+        if (to_double(args[i], names[i], &v[i]) < 0) return NULL;
+    }
+    const double w = v[0], x = v[1], y = v[2], z = v[3];
+    const double roll = py_atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y));
+    const double sinp = 2.0 * (w * y - z * x);
+    /* max(-1.0, min(1.0, sinp)) as Python's min and max pick (a NaN compares false). */
+    double clipped = sinp < 1.0 ? sinp : 1.0;
+    clipped = clipped > -1.0 ? clipped : -1.0;
+    const double pitch = asin(clipped);
+    const double yaw = py_atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z));
+    return tuple3(roll, pitch, yaw);
+}
+
+static PyMethodDef module_methods[] = {
+    {"mahony_update", (PyCFunction)(void (*)(void))py_mahony_update, METH_FASTCALL,
+     "mahony_update(att, gyro, accel, dt) -> (fwx, fwy, fwz)\n\n"
+     "AttitudeFilter.update(gyro, accel, dt) on the AttitudeFilter att, in C."},
+    {"imu_step", (PyCFunction)(void (*)(void))py_imu_step, METH_FASTCALL,
+     "imu_step(att, gyro, accel, dt, gravity, up, east, north) -> (ax, ay, az)\n\n"
+     "AttitudeFilter.update on att, then AxisKalman.predict(a_i, dt) on up (and east, north unless None)\n"
+     "with the world-frame kinematic acceleration a = R f - gravity e_z, which it returns."},
+    {"euler_from_quat", (PyCFunction)(void (*)(void))py_euler_from_quat, METH_FASTCALL,
+     "euler_from_quat(w, x, y, z) -> (roll, pitch, yaw)\n\nsim.rotation.euler_from_quat in C."},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef estimator_module = {
+    PyModuleDef_HEAD_INIT,
+    .m_name = "vfc._estimator",
+    .m_doc = "Compiled per-IMU-sample work of the estimator (see vfc.estimator.fastpath).",
+    .m_size = -1,
+    .m_methods = module_methods,
+};
+
+PyMODINIT_FUNC PyInit__estimator(void)
+{
+    for (int i = 0; i < A_COUNT; i++) {
+        if (attr[i] == NULL && (attr[i] = PyUnicode_InternFromString(attr_text[i])) == NULL) return NULL;
+    }
+    return PyModule_Create(&estimator_module);
+}
