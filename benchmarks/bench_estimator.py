@@ -10,6 +10,9 @@ its kind, and the table shows the median of the repeats. The timer's own cost (a
 measured and shown, not subtracted. "mean per tick" is the whole run's wall time over its ticks (no
 per-call timer): what the 400 Hz loop pays on average. Target: the IMU-only median <= 10 us.
 
+Two columns, interleaved repeats: the Python filters alone (``Estimator.use_fastpath = False``, the
+reference) and the compiled per-IMU-sample path (``vfc._estimator``, when built), and their ratio.
+
 Writes the table into the "## Estimator" section of BENCHMARKS.md (other sections are kept).
 """
 
@@ -27,7 +30,7 @@ from report import BENCHMARKS_MD, machine_facts, write_section
 from sim import Quadcopter, airframes
 from sim.geodesy import Home
 from sim.sensors import SensorConfig, SensorReadings, SensorSuite
-from vfc.estimator import Estimator, TruthEstimator
+from vfc.estimator import Estimator, TruthEstimator, fastpath
 
 SECTION = "## Estimator"
 RATE = 400.0
@@ -55,19 +58,24 @@ def make_readings(seconds: float) -> tuple[Quadcopter, list[SensorReadings]]:
     return quad, out
 
 
-def timed_run(readings: list[SensorReadings]) -> tuple[dict[str, float], float]:
-    """One fresh estimator through ``readings``: median ns per call by kind, and mean ns per tick."""
+def fresh(readings: list[SensorReadings], use_fastpath: bool) -> Estimator:
+    """A new estimator, reset on the first readings, on the chosen path."""
     est = Estimator(HOME)
+    est.use_fastpath = use_fastpath
     est.reset(readings[0], height=10.0)
+    return est
+
+
+def timed_run(readings: list[SensorReadings], use_fastpath: bool) -> tuple[dict[str, float], float]:
+    """One fresh estimator through ``readings``: median ns per call by kind, and mean ns per tick."""
+    est = fresh(readings, use_fastpath)
     update, clock = est.update, time.perf_counter_ns
     samples: dict[str, list[int]] = {}
     for r in readings[1:]:
         t0 = clock()
         update(r, DT)
         samples.setdefault(kind(r), []).append(clock() - t0)
-    est = Estimator(HOME)
-    est.reset(readings[0], height=10.0)
-    update = est.update
+    update = fresh(readings, use_fastpath).update
     t0 = clock()
     for r in readings[1:]:
         update(r, DT)
@@ -114,23 +122,35 @@ def main(argv: list[str] | None = None) -> int:
     counts: dict[str, int] = {}
     for r in readings[1:]:
         counts[kind(r)] = counts.get(kind(r), 0) + 1
-    runs = [timed_run(readings) for _ in range(args.repeats)]
-    rows = {k: statistics.median(run[0][k] for run in runs) for k in counts}
-    mean = statistics.median(run[1] for run in runs)
-    table = ["| ticks carrying | share of ticks | median us per call |", "|---|---:|---:|"]
+    paths = (False, True) if fastpath.available() else (False,)
+    runs: dict[bool, list] = {p: [] for p in paths}
+    for _ in range(args.repeats):   # interleaved, so load changes hit both paths alike
+        for p in paths:
+            runs[p].append(timed_run(readings, p))
+    rows = {p: {k: statistics.median(run[0][k] for run in runs[p]) for k in counts} for p in paths}
+    mean = {p: statistics.median(run[1] for run in runs[p]) for p in paths}
+    fast = paths[-1]
+    table = ["| ticks carrying | share of ticks | median us per call, Python filters | median us per call, "
+             f"{'C fast path' if fast else '(not built)'} | Python / C |", "|---|---:|---:|---:|---:|"]
+
+    def cells(py: float, c: float) -> str:
+        return f"{py / 1e3:.2f} | {c / 1e3:.2f} | {py / c:.2f}" if fast else f"{py / 1e3:.2f} | - | -"
+
     total = sum(counts.values())
     for k in sorted(counts, key=lambda k: -counts[k]):
-        table.append(f"| {k} | {counts[k] / total:.1%} | {rows[k] / 1e3:.2f} |")
-    table.append(f"| mean per tick (untimed loop) | 100% | {mean / 1e3:.2f} |")
-    table.append(f"| TruthEstimator.update, mean | | {truth_cost(quad, readings, args.repeats) / 1e3:.2f} |")
-    table.append(f"| (timer cost of one empty timed call) | | {timer_cost() / 1e3:.2f} |")
-    imu = rows["IMU only"] / 1e3
+        table.append(f"| {k} | {counts[k] / total:.1%} | {cells(rows[False][k], rows[fast][k])} |")
+    table.append(f"| mean per tick (untimed loop) | 100% | {cells(mean[False], mean[fast])} |")
+    table.append(f"| TruthEstimator.update, mean | | {truth_cost(quad, readings, args.repeats) / 1e3:.2f} | | |")
+    table.append(f"| (timer cost of one empty timed call) | | {timer_cost() / 1e3:.2f} | | |")
+    imu = rows[fast]["IMU only"] / 1e3
     verdict = f"Target (IMU-only median <= {TARGET_US:g} us): {imu:.2f} us, {'met' if imu <= TARGET_US else 'NOT met'}."
     lines = [
         SECTION,
         "",
         f"Command: `.venv/bin/python benchmarks/bench_estimator.py` (median of {args.repeats} runs through "
-        f"{args.seconds:g} s of default-noise readings of a hovering `luukkonen2011` at {RATE:.0f} Hz).",
+        f"{args.seconds:g} s of default-noise readings of a hovering `luukkonen2011` at {RATE:.0f} Hz; "
+        "the two paths' repeats interleaved; the estimates of both are equal bit for bit, "
+        "tests/unit/test_estimator_fastpath.py).",
         "",
         *[f"- {k}: {v}" for k, v in machine_facts().items()],
         "",

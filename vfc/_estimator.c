@@ -7,6 +7,10 @@
  *                                            world-frame kinematic acceleration (fwx, fwy, fwz - gravity),
  *                                            which it returns                (vfc/estimator/estimator.py)
  *   euler_from_quat(w, x, y, z)            = sim.rotation.euler_from_quat
+ *   estimate_vectors(east, north, up, att, acc)
+ *                                          = the vectors of Estimator._publish: ((p_e, p_n, p_u),
+ *                                            (v_e, v_n, v_u), acc - (b_e, b_n, b_u), euler of att's
+ *                                            quaternion, err_x^2 + err_y^2 of att)
  *
  * The state stays in the Python objects (AttitudeFilter's and AxisKalman's slots): these functions read it
  * and write it back, so the Python classes remain the one definition of the filters and the reference the
@@ -275,6 +279,19 @@ static double py_atan2(double y, double x)
     return atan2(y, x);
 }
 
+/* sim.rotation.euler_from_quat of (w, x, y, z). */
+static PyObject *euler_tuple(double w, double x, double y, double z)
+{
+    const double roll = py_atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y));
+    const double sinp = 2.0 * (w * y - z * x);
+    /* max(-1.0, min(1.0, sinp)) as Python's min and max pick (a NaN compares false). */
+    double clipped = sinp < 1.0 ? sinp : 1.0;
+    clipped = clipped > -1.0 ? clipped : -1.0;
+    const double pitch = asin(clipped);
+    const double yaw = py_atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z));
+    return tuple3(roll, pitch, yaw);
+}
+
 static PyObject *py_euler_from_quat(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
 {
     static const char *const names[4] = {"w", "x", "y", "z"};
@@ -286,15 +303,42 @@ static PyObject *py_euler_from_quat(PyObject *module, PyObject *const *args, Py_
     for (int i = 0; i < 4; i++) {
         if (to_double(args[i], names[i], &v[i]) < 0) return NULL;
     }
-    const double w = v[0], x = v[1], y = v[2], z = v[3];
-    const double roll = py_atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y));
-    const double sinp = 2.0 * (w * y - z * x);
-    /* max(-1.0, min(1.0, sinp)) as Python's min and max pick (a NaN compares false). */
-    double clipped = sinp < 1.0 ? sinp : 1.0;
-    clipped = clipped > -1.0 ? clipped : -1.0;
-    const double pitch = asin(clipped);
-    const double yaw = py_atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z));
-    return tuple3(roll, pitch, yaw);
+    return euler_tuple(v[0], v[1], v[2], v[3]);
+}
+
+static PyObject *py_estimate_vectors(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+{
+    double p[3], v[3], b[3], acc[3], w, x, y, z, ex, ey;
+    if (nargs != 5) {
+        PyErr_Format(PyExc_TypeError, "estimate_vectors() takes 5 arguments (east, north, up, att, acc), %zd "
+                     "given", nargs);
+        return NULL;
+    }
+    for (int i = 0; i < 3; i++) {
+        if (get_d(args[i], A_P, &p[i]) < 0 || get_d(args[i], A_V, &v[i]) < 0 || get_d(args[i], A_B, &b[i]) < 0) {
+            return NULL;
+        }
+    }
+    PyObject *att = args[3];
+    if (get_d(att, A_QW, &w) < 0 || get_d(att, A_QX, &x) < 0 || get_d(att, A_QY, &y) < 0
+        || get_d(att, A_QZ, &z) < 0 || get_d(att, A_ERR_X, &ex) < 0 || get_d(att, A_ERR_Y, &ey) < 0
+        || read3(args[4], "acc", acc) < 0) {
+        return NULL;
+    }
+    PyObject *out = PyTuple_New(5);
+    if (out == NULL) return NULL;
+    PyObject *items[5] = {tuple3(p[0], p[1], p[2]), tuple3(v[0], v[1], v[2]),
+                          tuple3(acc[0] - b[0], acc[1] - b[1], acc[2] - b[2]), euler_tuple(w, x, y, z),
+                          PyFloat_FromDouble(ex * ex + ey * ey)};
+    for (int i = 0; i < 5; i++) {
+        if (items[i] == NULL) {
+            for (int j = 0; j < 5; j++) Py_XDECREF(items[j]);
+            Py_DECREF(out);
+            return NULL;
+        }
+    }
+    for (int i = 0; i < 5; i++) PyTuple_SET_ITEM(out, i, items[i]);
+    return out;
 }
 
 static PyMethodDef module_methods[] = {
@@ -307,6 +351,10 @@ static PyMethodDef module_methods[] = {
      "with the world-frame kinematic acceleration a = R f - gravity e_z, which it returns."},
     {"euler_from_quat", (PyCFunction)(void (*)(void))py_euler_from_quat, METH_FASTCALL,
      "euler_from_quat(w, x, y, z) -> (roll, pitch, yaw)\n\nsim.rotation.euler_from_quat in C."},
+    {"estimate_vectors", (PyCFunction)(void (*)(void))py_estimate_vectors, METH_FASTCALL,
+     "estimate_vectors(east, north, up, att, acc) -> (pos, vel, acc - bias, euler, err_x^2 + err_y^2)\n\n"
+     "The vectors of Estimator._publish from the three axes, the attitude filter and the last world-frame\n"
+     "kinematic acceleration."},
     {NULL, NULL, 0, NULL},
 };
 

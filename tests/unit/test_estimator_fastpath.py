@@ -144,6 +144,20 @@ def test_euler_from_quat_equals_sim_rotation() -> None:
 
 
 @needs_c
+def test_estimate_vectors_equal_the_python_publish() -> None:
+    """The vectors Estimator._publish builds: positions, velocities, acceleration less the axes' biases,
+    the attitude's Euler angles and err_x^2 + err_y^2, equal (==) to the Python expressions."""
+    rng = np.random.default_rng(14)
+    for _ in range(SAMPLES):
+        e, n, u = (_random_axis(rng) for _ in range(3))
+        att = _random_filter(rng)
+        acc = tuple(float(v) for v in rng.normal(0, 3, 3))
+        want = ((e.p, n.p, u.p), (e.v, n.v, u.v), (acc[0] - e.b, acc[1] - n.b, acc[2] - u.b),
+                euler_from_quat(att.quaternion), att.err_x * att.err_x + att.err_y * att.err_y)
+        assert _c.estimate_vectors(e, n, u, att, acc) == want
+
+
+@needs_c
 def test_bad_arguments_are_named() -> None:
     """A wrong-length or non-numeric sample names the argument; a zero quaternion raises as Python does."""
     att = AttitudeFilter(9.80665, 0.2, 0.0, 1.0)

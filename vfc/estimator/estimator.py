@@ -251,13 +251,14 @@ class Estimator:
         e, n, u, att, watch = self.east, self.north, self.up, self.attitude, self.watch
         acc = self._acc_in
         if _fast is not None and self.use_fastpath:
-            euler = _fast.euler_from_quat(att.qw, att.qx, att.qy, att.qz)
+            pos, vel, acc_est, euler, err2 = _fast.estimate_vectors(e, n, u, att, acc)
         else:
+            pos, vel, acc_est = (e.p, n.p, u.p), (e.v, n.v, u.v), (acc[0] - e.b, acc[1] - n.b, acc[2] - u.b)
             euler = euler_from_quat((att.qw, att.qx, att.qy, att.qz))
+            err2 = att.err_x * att.err_x + att.err_y * att.err_y
         return NavEstimate(
-            (e.p, n.p, u.p), (e.v, n.v, u.v), (acc[0] - e.b, acc[1] - n.b, acc[2] - u.b), euler, att.rates,
-            self._heading_set and t >= c.att_ok_time and t - watch.imu <= c.imu_timeout
-            and att.err_x * att.err_x + att.err_y * att.err_y < self._err_limit2,
+            pos, vel, acc_est, euler, att.rates,
+            self._heading_set and t >= c.att_ok_time and t - watch.imu <= c.imu_timeout and err2 < self._err_limit2,
             self._baro_ref is not None and t - watch.baro <= c.baro_timeout,
             t - watch.fix <= c.gps_timeout,
         )
