@@ -21,10 +21,16 @@
  * multiply-add; sqrt, atan2 and asin are the libm functions Python's math module calls. A division by zero
  * that would raise ZeroDivisionError in Python raises it here too (before any state is written).
  *
+ * The slots are read and written directly at their offsets in the object (what CPython's member
+ * descriptors do), found once per class from its member descriptors and found again when the class changes
+ * (its version tag); an attribute that is not a plain slot of the object's class goes through getattr and
+ * setattr instead.
+ *
  * Builds against CPython 3.10-3.13.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
+#include <structmember.h>
 #include <math.h>
 
 /* Attribute names, interned once at import. */
@@ -61,20 +67,90 @@ static int to_double(PyObject *o, const char *name, double *out)
     return 0;
 }
 
-static int get_d(PyObject *obj, int which, double *out)
+/* Where each attribute lives in instances of one class: the slot's offset, or -1 (use getattr/setattr). */
+typedef struct {
+    PyTypeObject *type;       /* a strong reference while cached */
+    unsigned int version;     /* the class's tp_version_tag when the offsets were found */
+    Py_ssize_t offset[A_COUNT];
+} Layout;
+
+#define MAX_LAYOUTS 8
+static Layout layouts[MAX_LAYOUTS];
+
+static void find_offsets(Layout *L, PyTypeObject *tp)
 {
-    PyObject *o = PyObject_GetAttr(obj, attr[which]);
+    for (int i = 0; i < A_COUNT; i++) {
+        L->offset[i] = -1;
+        PyObject *d = PyObject_GetAttr((PyObject *)tp, attr[i]);   /* a member descriptor returns itself */
+        if (d == NULL) {
+            PyErr_Clear();
+            continue;
+        }
+        if (Py_IS_TYPE(d, &PyMemberDescr_Type)) {
+            PyMemberDef *m = ((PyMemberDescrObject *)d)->d_member;
+            if (((PyMemberDescrObject *)d)->d_common.d_type == tp
+                || PyType_IsSubtype(tp, ((PyMemberDescrObject *)d)->d_common.d_type)) {
+                if (m->type == T_OBJECT_EX && !(m->flags & READONLY)) L->offset[i] = m->offset;
+            }
+        }
+        Py_DECREF(d);
+    }
+}
+
+/* The layout of obj's class, or NULL (then every attribute goes through getattr/setattr). */
+static const Layout *layout_of(PyObject *obj)
+{
+    PyTypeObject *tp = Py_TYPE(obj);
+    Layout *free_slot = NULL;
+    for (int i = 0; i < MAX_LAYOUTS; i++) {
+        Layout *L = &layouts[i];
+        if (L->type == tp) {
+            if ((tp->tp_flags & Py_TPFLAGS_VALID_VERSION_TAG) && tp->tp_version_tag == L->version) return L;
+            find_offsets(L, tp);   /* the class changed since */
+            L->version = (tp->tp_flags & Py_TPFLAGS_VALID_VERSION_TAG) ? tp->tp_version_tag : 0;
+            return L;
+        }
+        if (L->type == NULL && free_slot == NULL) free_slot = L;
+    }
+    if (free_slot == NULL) return NULL;
+    find_offsets(free_slot, tp);
+    free_slot->version = (tp->tp_flags & Py_TPFLAGS_VALID_VERSION_TAG) ? tp->tp_version_tag : 0;
+    Py_INCREF(tp);
+    free_slot->type = tp;
+    return free_slot;
+}
+
+static int get_d(PyObject *obj, const Layout *L, int which, double *out)
+{
+    if (L != NULL && L->offset[which] >= 0) {
+        PyObject *o = *(PyObject **)((char *)obj + L->offset[which]);
+        if (o != NULL) return to_double(o, attr_text[which], out);
+    }
+    PyObject *o = PyObject_GetAttr(obj, attr[which]);   /* not a slot, or unset: getattr raises as Python */
     if (o == NULL) return -1;
     int rc = to_double(o, attr_text[which], out);
     Py_DECREF(o);
     return rc;
 }
 
-static int set_d(PyObject *obj, int which, double value)
+static int set_o(PyObject *obj, const Layout *L, int which, PyObject *value)
+{
+    if (L != NULL && L->offset[which] >= 0) {
+        PyObject **slot = (PyObject **)((char *)obj + L->offset[which]);
+        PyObject *old = *slot;
+        Py_INCREF(value);
+        *slot = value;
+        Py_XDECREF(old);
+        return 0;
+    }
+    return PyObject_SetAttr(obj, attr[which], value);
+}
+
+static int set_d(PyObject *obj, const Layout *L, int which, double value)
 {
     PyObject *f = PyFloat_FromDouble(value);
     if (f == NULL) return -1;
-    int rc = PyObject_SetAttr(obj, attr[which], f);
+    int rc = set_o(obj, L, which, f);
     Py_DECREF(f);
     return rc;
 }
@@ -127,12 +203,13 @@ static int mahony(PyObject *att, PyObject *gyro_seq, PyObject *accel_seq, double
 {
     double w, x, y, z, bx0, by0, bz0, comp_x, comp_y, err_x, err_y, yaw_err, gravity, gate_scale, ki0, kp;
     double gyro[3], accel[3];
-    if (get_d(att, A_QW, &w) < 0 || get_d(att, A_QX, &x) < 0 || get_d(att, A_QY, &y) < 0
-        || get_d(att, A_QZ, &z) < 0 || get_d(att, A_COMP_X, &comp_x) < 0 || get_d(att, A_COMP_Y, &comp_y) < 0
-        || get_d(att, A_GRAVITY, &gravity) < 0 || get_d(att, A_GATE_SCALE, &gate_scale) < 0
-        || get_d(att, A_ERR_X, &err_x) < 0 || get_d(att, A_ERR_Y, &err_y) < 0
-        || get_d(att, A_YAW_ERR, &yaw_err) < 0 || get_d(att, A_KI, &ki0) < 0 || get_d(att, A_BX, &bx0) < 0
-        || get_d(att, A_BY, &by0) < 0 || get_d(att, A_BZ, &bz0) < 0 || get_d(att, A_KP, &kp) < 0) {
+    const Layout *L = layout_of(att);
+    if (get_d(att, L, A_QW, &w) < 0 || get_d(att, L, A_QX, &x) < 0 || get_d(att, L, A_QY, &y) < 0
+        || get_d(att, L, A_QZ, &z) < 0 || get_d(att, L, A_COMP_X, &comp_x) < 0 || get_d(att, L, A_COMP_Y, &comp_y) < 0
+        || get_d(att, L, A_GRAVITY, &gravity) < 0 || get_d(att, L, A_GATE_SCALE, &gate_scale) < 0
+        || get_d(att, L, A_ERR_X, &err_x) < 0 || get_d(att, L, A_ERR_Y, &err_y) < 0
+        || get_d(att, L, A_YAW_ERR, &yaw_err) < 0 || get_d(att, L, A_KI, &ki0) < 0 || get_d(att, L, A_BX, &bx0) < 0
+        || get_d(att, L, A_BY, &by0) < 0 || get_d(att, L, A_BZ, &bz0) < 0 || get_d(att, L, A_KP, &kp) < 0) {
         return -1;
     }
     if (read3(accel_seq, "accel", accel) < 0 || read3(gyro_seq, "gyro", gyro) < 0) return -1;
@@ -199,12 +276,12 @@ static int mahony(PyObject *att, PyObject *gyro_seq, PyObject *accel_seq, double
         return -1;
     }
     const double s = 1.0 / norm;
-    int rc = PyObject_SetAttr(att, attr[A_RATES], rates);
+    int rc = set_o(att, L, A_RATES, rates);
     Py_DECREF(rates);
-    if (rc < 0 || (tilt && (set_d(att, A_ERR_X, err_x) < 0 || set_d(att, A_ERR_Y, err_y) < 0))
-        || set_d(att, A_BX, bx) < 0 || set_d(att, A_BY, by) < 0 || set_d(att, A_BZ, bz) < 0
-        || set_d(att, A_QW, nw * s) < 0 || set_d(att, A_QX, nx * s) < 0 || set_d(att, A_QY, ny * s) < 0
-        || set_d(att, A_QZ, nz * s) < 0) {
+    if (rc < 0 || (tilt && (set_d(att, L, A_ERR_X, err_x) < 0 || set_d(att, L, A_ERR_Y, err_y) < 0))
+        || set_d(att, L, A_BX, bx) < 0 || set_d(att, L, A_BY, by) < 0 || set_d(att, L, A_BZ, bz) < 0
+        || set_d(att, L, A_QW, nw * s) < 0 || set_d(att, L, A_QX, nx * s) < 0 || set_d(att, L, A_QY, ny * s) < 0
+        || set_d(att, L, A_QZ, nz * s) < 0) {
         return -1;
     }
     fw[0] = fwx;
@@ -217,10 +294,11 @@ static int mahony(PyObject *att, PyObject *gyro_seq, PyObject *accel_seq, double
 static int axis_predict(PyObject *axis, double a, double dt)
 {
     double p, v, b;
-    if (get_d(axis, A_P, &p) < 0 || get_d(axis, A_V, &v) < 0 || get_d(axis, A_B, &b) < 0) return -1;
+    const Layout *L = layout_of(axis);
+    if (get_d(axis, L, A_P, &p) < 0 || get_d(axis, L, A_V, &v) < 0 || get_d(axis, L, A_B, &b) < 0) return -1;
     const double u = a - b;
     p += (v + 0.5 * u * dt) * dt;
-    if (set_d(axis, A_P, p) < 0 || set_d(axis, A_V, v + u * dt) < 0) return -1;
+    if (set_d(axis, L, A_P, p) < 0 || set_d(axis, L, A_V, v + u * dt) < 0) return -1;
     return 0;
 }
 
@@ -315,13 +393,15 @@ static PyObject *py_estimate_vectors(PyObject *module, PyObject *const *args, Py
         return NULL;
     }
     for (int i = 0; i < 3; i++) {
-        if (get_d(args[i], A_P, &p[i]) < 0 || get_d(args[i], A_V, &v[i]) < 0 || get_d(args[i], A_B, &b[i]) < 0) {
+        const Layout *L = layout_of(args[i]);
+        if (get_d(args[i], L, A_P, &p[i]) < 0 || get_d(args[i], L, A_V, &v[i]) < 0 || get_d(args[i], L, A_B, &b[i]) < 0) {
             return NULL;
         }
     }
     PyObject *att = args[3];
-    if (get_d(att, A_QW, &w) < 0 || get_d(att, A_QX, &x) < 0 || get_d(att, A_QY, &y) < 0
-        || get_d(att, A_QZ, &z) < 0 || get_d(att, A_ERR_X, &ex) < 0 || get_d(att, A_ERR_Y, &ey) < 0
+    const Layout *L = layout_of(att);
+    if (get_d(att, L, A_QW, &w) < 0 || get_d(att, L, A_QX, &x) < 0 || get_d(att, L, A_QY, &y) < 0
+        || get_d(att, L, A_QZ, &z) < 0 || get_d(att, L, A_ERR_X, &ex) < 0 || get_d(att, L, A_ERR_Y, &ey) < 0
         || read3(args[4], "acc", acc) < 0) {
         return NULL;
     }
