@@ -47,9 +47,11 @@ def square_mission(side: float = 50.0, alt: float = 10.0) -> Mission:
     return Mission(tuple(items), home=(HOME.lat_deg, HOME.lon_deg, HOME.alt_m))
 
 
-def fly(with_bridge: bool, log_path: Path | None = None) -> tuple[float, float]:
-    """One mission flight; returns (simulated seconds flown, wall seconds)."""
+def fly(with_bridge: bool, log_path: Path | None = None, fast_estimator: bool = True) -> tuple[float, float]:
+    """One mission flight; returns (simulated seconds flown, wall seconds). ``fast_estimator`` False: the
+    estimator runs its Python filters only (``Estimator.use_fastpath``), the same flight bit for bit."""
     sim = Simulation(SimConfig(home=HOME, seed=1))
+    sim.estimator.use_fastpath = fast_estimator
     logger = None
     if log_path is not None:
         from logs.writer import FlightLogger
@@ -109,19 +111,23 @@ def main() -> int:
     cases = (("headless mission (sim + estimator + controller)", False, None),
              ("headless mission with MCAP logging", False, log_path),
              ("mission with the MAVLink bridge streaming to 1 GCS", True, None),
-             ("the whole stack: bridge, 1 GCS and MCAP logging", True, log_path))
+             ("the whole stack: bridge, 1 GCS and MCAP logging", True, log_path),
+             ("headless mission, estimator in Python only (reference)", False, None),
+             ("the whole stack, estimator in Python only (reference)", True, log_path))
     walls_by_case: dict[int, list[float]] = {i: [] for i in range(len(cases))}
     flown = 0.0
     for _ in range(args.repeats):        # interleaved, so load changes hit every case alike
         refs.append(reference_rate())
         for i, (_label, bridge, path) in enumerate(cases):
-            flown, wall = fly(bridge, path)
+            flown, wall = fly(bridge, path, fast_estimator=i < 4)
             walls_by_case[i].append(wall)
     for i, (label, _bridge, _path) in enumerate(cases):
         walls = walls_by_case[i]
         rtfs = [flown / w for w in walls]
         rows.append((label, flown, statistics.median(walls), statistics.median(rtfs), min(rtfs), max(rtfs)))
     ref = statistics.median(refs)
+    gain = [statistics.median(walls_by_case[ref_i][k] / walls_by_case[i][k] for k in range(args.repeats))
+            for i, ref_i in ((0, 4), (3, 5))]
     size = log_path.stat().st_size
     import logs as vfc_logs
 
@@ -155,8 +161,11 @@ def main() -> int:
         f"minute (lz4 chunks); `logs.read` reads its {messages:,} messages in {read_s:.2f} s "
         f"({messages / read_s:,.0f} messages/s).",
         "",
+        f"Estimator fast path (vfc._estimator): the paired runs' wall-time ratio Python-only / fast path, median: "
+        f"{gain[0]:.2f} headless, {gain[1]:.2f} for the whole stack.",
+        "",
         "Targets: a 60 s mission at least 50x real time headless (issue 3); the whole stack with a ground station "
-        "at least 100x (issue 4).",
+        "at least 100x (issue 4); issue 15: at least 250x headless and 200x for the whole stack.",
     ]
     text = "\n".join(lines)
     print(text)

@@ -157,6 +157,38 @@ def test_estimate_vectors_equal_the_python_publish() -> None:
         assert _c.estimate_vectors(e, n, u, att, acc) == want
 
 
+class _WatchedFilter(AttitudeFilter):
+    """An AttitudeFilter whose ``qw`` is a property (not a plain slot) and that counts its writes."""
+
+    __slots__ = ("_qw", "writes")
+
+    @property
+    def qw(self) -> float:
+        return self._qw
+
+    @qw.setter
+    def qw(self, value: float) -> None:
+        self._qw = value
+        self.writes = getattr(self, "writes", 0) + 1
+
+
+@needs_c
+def test_an_attribute_that_is_not_a_plain_slot_goes_through_setattr() -> None:
+    """A subclass that turns ``qw`` into a property: the C update still reads and writes it through the
+    property (one write per update) and gives the Python update's state (==)."""
+    rng = np.random.default_rng(15)
+    for _ in range(200):
+        src = _random_filter(rng)
+        py, c = _WatchedFilter(9.80665, 0.2, 0.0, 1.0), _WatchedFilter(9.80665, 0.2, 0.0, 1.0)
+        for twin in (py, c):
+            for name in ATT_SLOTS:
+                setattr(twin, name, getattr(src, name))
+            twin.writes = 0
+        gyro, accel = _sample(rng)
+        assert _c.mahony_update(c, gyro, accel, 0.0025) == py.update(gyro, accel, 0.0025)
+        assert _state(c, ATT_SLOTS) == _state(py, ATT_SLOTS) and c.writes == py.writes == 1
+
+
 @needs_c
 def test_bad_arguments_are_named() -> None:
     """A wrong-length or non-numeric sample names the argument; a zero quaternion raises as Python does."""
