@@ -47,8 +47,10 @@ def square_mission(side: float = 50.0, alt: float = 10.0) -> Mission:
     return Mission(tuple(items), home=(HOME.lat_deg, HOME.lon_deg, HOME.alt_m))
 
 
-def fly(with_bridge: bool, log_path: Path | None = None, fast_estimator: bool = True) -> tuple[float, float]:
-    """One mission flight; returns (simulated seconds flown, wall seconds). ``fast_estimator`` False: the
+def fly(with_bridge: bool, log_path: Path | None = None,
+        fast_estimator: bool = True) -> tuple[float, float, float]:
+    """One mission flight; returns (simulated seconds flown, wall seconds, this process's CPU seconds: on a
+    shared machine the CPU time is the steadier figure). ``fast_estimator`` False: the
     estimator runs its Python filters only (``Estimator.use_fastpath``), the same flight bit for bit."""
     sim = Simulation(SimConfig(home=HOME, seed=1))
     sim.estimator.use_fastpath = fast_estimator
@@ -70,9 +72,10 @@ def fly(with_bridge: bool, log_path: Path | None = None, fast_estimator: bool = 
     assert v.upload_mission(square_mission()).ok
     sim.run(5.0, until=lambda s: not s.fc.prearm_failures())
     assert v.set_mode(Mode.AUTO).ok and v.arm().ok
-    t0_sim, t0 = sim.time, time.perf_counter()
+    t0_sim, t0, c0 = sim.time, time.perf_counter(), time.process_time()
     sim.run(600.0, until=lambda s: not s.fc.armed)
     wall = time.perf_counter() - t0
+    cpu = time.process_time() - c0
     flown = sim.time - t0_sim
     if bridge is not None:
         bridge.close()
@@ -80,7 +83,7 @@ def fly(with_bridge: bool, log_path: Path | None = None, fast_estimator: bool = 
     if logger is not None:
         logger.close()
     assert not sim.quad.crashed and not sim.fc.armed, "the benchmark mission did not complete"
-    return flown, wall
+    return flown, wall, cpu
 
 
 def reference_rate(steps: int = 40_000) -> float:
@@ -115,19 +118,22 @@ def main() -> int:
              ("headless mission, estimator in Python only (reference)", False, None),
              ("the whole stack, estimator in Python only (reference)", True, log_path))
     walls_by_case: dict[int, list[float]] = {i: [] for i in range(len(cases))}
+    cpus_by_case: dict[int, list[float]] = {i: [] for i in range(len(cases))}
     flown = 0.0
     for _ in range(args.repeats):        # interleaved, so load changes hit every case alike
         refs.append(reference_rate())
         for i, (_label, bridge, path) in enumerate(cases):
-            flown, wall = fly(bridge, path, fast_estimator=i < 4)
+            flown, wall, cpu = fly(bridge, path, fast_estimator=i < 4)
             walls_by_case[i].append(wall)
+            cpus_by_case[i].append(cpu)
     for i, (label, _bridge, _path) in enumerate(cases):
         walls = walls_by_case[i]
         rtfs = [flown / w for w in walls]
-        rows.append((label, flown, statistics.median(walls), statistics.median(rtfs), min(rtfs), max(rtfs)))
+        rows.append((label, flown, statistics.median(walls), statistics.median(rtfs), min(rtfs), max(rtfs),
+                     statistics.median(flown / c for c in cpus_by_case[i])))
     ref = statistics.median(refs)
-    gain = [statistics.median(walls_by_case[ref_i][k] / walls_by_case[i][k] for k in range(args.repeats))
-            for i, ref_i in ((0, 4), (3, 5))]
+    gain = [statistics.median(by[ref_i][k] / by[i][k] for k in range(args.repeats))
+            for by in (walls_by_case, cpus_by_case) for i, ref_i in ((0, 4), (3, 5))]
     size = log_path.stat().st_size
     import logs as vfc_logs
 
@@ -147,12 +153,13 @@ def main() -> int:
         f"- reference in the same process: plain-Python RK4 of the seed equations (quad_rk4.py), median "
         f"{ref:,.0f} steps/s",
         "",
-        "| what | simulated s | wall s (median) | real-time factor median (min-max) | sim s per reference step |",
-        "|---|---:|---:|---:|---:|",
+        "| what | simulated s | wall s (median) | real-time factor median (min-max) | sim s per reference step "
+        "| real-time factor on CPU time (median) |",
+        "|---|---:|---:|---:|---:|---:|",
     ]
-    for label, flown, wall, rtf, lo, hi in rows:
+    for label, flown, wall, rtf, lo, hi, cpu_rtf in rows:
         lines.append(f"| {label} | {flown:.1f} | {wall:.3f} | {rtf:.0f}x ({lo:.0f}-{hi:.0f}) | "
-                     f"{rtf / ref * 1e3:.2f} ms |")
+                     f"{rtf / ref * 1e3:.2f} ms | {cpu_rtf:.0f}x |")
     lines += [
         "",
         f"Logging: its share of the run's wall time, median of the paired runs: {statistics.median(overhead):.1%} "
@@ -162,7 +169,8 @@ def main() -> int:
         f"({messages / read_s:,.0f} messages/s).",
         "",
         f"Estimator fast path (vfc._estimator): the paired runs' wall-time ratio Python-only / fast path, median: "
-        f"{gain[0]:.2f} headless, {gain[1]:.2f} for the whole stack.",
+        f"{gain[0]:.2f} headless, {gain[1]:.2f} for the whole stack (on CPU time: {gain[2]:.2f} and "
+        f"{gain[3]:.2f}).",
         "",
         "Targets: a 60 s mission at least 50x real time headless (issue 3); the whole stack with a ground station "
         "at least 100x (issue 4); issue 15: at least 250x headless and 200x for the whole stack.",
