@@ -173,7 +173,9 @@ def main() -> int:
         f"{gain[3]:.2f}).",
         "",
         "Targets: a 60 s mission at least 50x real time headless (issue 3); the whole stack with a ground station "
-        "at least 100x (issue 4); issue 15: at least 250x headless and 200x for the whole stack.",
+        "at least 100x (issue 4); issue 15: at least 250x headless and 200x for the whole stack: "
+        f"{rows[0][3]:.0f}x headless ({'met' if rows[0][3] >= 250 else 'NOT met'}), {rows[3][3]:.0f}x for the "
+        f"whole stack ({'met' if rows[3][3] >= 200 else 'NOT met'}) on this run's wall clock.",
     ]
     text = "\n".join(lines)
     print(text)
