@@ -7,6 +7,10 @@
  *                                            world-frame kinematic acceleration (fwx, fwy, fwz - gravity),
  *                                            which it returns                (vfc/estimator/estimator.py)
  *   euler_from_quat(w, x, y, z)            = sim.rotation.euler_from_quat
+ *   fuse(axis, now, z_pos, var_pos, z_vel, var_vel)
+ *                                          = AxisKalman.propagate(now), .update(POSITION, z_pos, var_pos),
+ *                                            then (z_vel not None) .update(VELOCITY, z_vel, var_vel)
+ *                                                                            (vfc/estimator/kalman.py)
  *   estimate_vectors(east, north, up, att, acc)
  *                                          = the vectors of Estimator._publish: ((p_e, p_n, p_u),
  *                                            (v_e, v_n, v_u), acc - (b_e, b_n, b_u), euler of att's
@@ -36,11 +40,13 @@
 /* Attribute names, interned once at import. */
 enum {
     A_QW, A_QX, A_QY, A_QZ, A_BX, A_BY, A_BZ, A_COMP_X, A_COMP_Y, A_ERR_X, A_ERR_Y, A_YAW_ERR, A_GRAVITY,
-    A_GATE_SCALE, A_KI, A_KP, A_RATES, A_P, A_V, A_B, A_COUNT
+    A_GATE_SCALE, A_KI, A_KP, A_RATES, A_P, A_V, A_B, A_P00, A_P01, A_P02, A_P11, A_P12, A_P22, A_T_COV,
+    A_ACCEL_PSD, A_BIAS_PSD, A_COUNT
 };
 static const char *const attr_text[A_COUNT] = {
     "qw", "qx", "qy", "qz", "bx", "by", "bz", "comp_x", "comp_y", "err_x", "err_y", "yaw_err", "gravity",
-    "gate_scale", "ki", "kp", "rates", "p", "v", "b",
+    "gate_scale", "ki", "kp", "rates", "p", "v", "b", "P00", "P01", "P02", "P11", "P12", "P22", "t_cov",
+    "accel_psd", "bias_psd",
 };
 static PyObject *attr[A_COUNT];
 
@@ -302,9 +308,101 @@ static int axis_predict(PyObject *axis, double a, double dt)
     return 0;
 }
 
+/* The Kalman filter of one axis, as AxisKalman's slots. */
+typedef struct {
+    double p, v, b, P00, P01, P02, P11, P12, P22, t_cov;
+} Axis;
+
+/* AxisKalman.propagate, line by line. */
+static void axis_propagate(Axis *A, double qa, double qb, double now)
+{
+    const double T = now - A->t_cov;
+    if (T <= 0.0) return;
+    A->t_cov = now;
+    const double c = -0.5 * T * T;
+    const double P00 = A->P00, P01 = A->P01, P02 = A->P02, P11 = A->P11, P12 = A->P12, P22 = A->P22;
+    const double a00 = P00 + T * P01 + c * P02;
+    const double a01 = P01 + T * P11 + c * P12;
+    const double a02 = P02 + T * P12 + c * P22;
+    const double a11 = P11 - T * P12;
+    const double a12 = P12 - T * P22;
+    const double T2 = T * T;
+    const double T3 = T2 * T;
+    A->P00 = a00 + T * a01 + c * a02 + qa * T3 / 3.0 + qb * T2 * T3 / 20.0;
+    A->P01 = a01 - T * a02 + qa * T2 / 2.0 + qb * T2 * T2 / 8.0;
+    A->P02 = a02 - qb * T3 / 6.0;
+    A->P11 = a11 - T * a12 + qa * T + qb * T3 / 3.0;
+    A->P12 = a12 - qb * T2 / 2.0;
+    A->P22 = P22 + qb * T;
+}
+
+/* AxisKalman.update, line by line; velocity: 0 for POSITION, 1 for VELOCITY. -1 on a zero S (raised). */
+static int axis_update(Axis *A, int velocity, double z, double var)
+{
+    double c0, c1, c2, y, s;
+    if (!velocity) {
+        c0 = A->P00; c1 = A->P01; c2 = A->P02;
+        y = z - A->p;
+        s = c0 + var;
+    } else {
+        c0 = A->P01; c1 = A->P11; c2 = A->P12;
+        y = z - A->v;
+        s = c1 + var;
+    }
+    if (s == 0.0) {
+        PyErr_SetString(PyExc_ZeroDivisionError, "float division by zero");
+        return -1;
+    }
+    const double k0 = c0 / s, k1 = c1 / s, k2 = c2 / s;
+    A->p += k0 * y;
+    A->v += k1 * y;
+    A->b += k2 * y;
+    A->P00 -= k0 * c0;
+    A->P01 -= k0 * c1;
+    A->P02 -= k0 * c2;
+    A->P11 -= k1 * c1;
+    A->P12 -= k1 * c2;
+    A->P22 -= k2 * c2;
+    return 0;
+}
+
+static const int axis_attrs[10] = {A_P, A_V, A_B, A_P00, A_P01, A_P02, A_P11, A_P12, A_P22, A_T_COV};
+
 /* ---------------------------------------------------------------------------------------------------------
  * Module functions.
  */
+
+static PyObject *py_fuse(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+{
+    double now, z_pos, var_pos, z_vel = 0.0, var_vel, qa, qb, v[10];
+    if (nargs != 6) {
+        PyErr_Format(PyExc_TypeError, "fuse() takes 6 arguments (axis, now, z_pos, var_pos, z_vel, var_vel), "
+                     "%zd given", nargs);
+        return NULL;
+    }
+    PyObject *axis = args[0];
+    const int with_vel = args[4] != Py_None;
+    if (to_double(args[1], "now", &now) < 0 || to_double(args[2], "z_pos", &z_pos) < 0
+        || to_double(args[3], "var_pos", &var_pos) < 0 || (with_vel && to_double(args[4], "z_vel", &z_vel) < 0)
+        || to_double(args[5], "var_vel", &var_vel) < 0) {
+        return NULL;
+    }
+    const Layout *L = layout_of(axis);
+    for (int i = 0; i < 10; i++) {
+        if (get_d(axis, L, axis_attrs[i], &v[i]) < 0) return NULL;
+    }
+    if (get_d(axis, L, A_ACCEL_PSD, &qa) < 0 || get_d(axis, L, A_BIAS_PSD, &qb) < 0) return NULL;
+    Axis A = {v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7], v[8], v[9]};
+    axis_propagate(&A, qa, qb, now);
+    if (axis_update(&A, 0, z_pos, var_pos) < 0 || (with_vel && axis_update(&A, 1, z_vel, var_vel) < 0)) {
+        return NULL;
+    }
+    const double out[10] = {A.p, A.v, A.b, A.P00, A.P01, A.P02, A.P11, A.P12, A.P22, A.t_cov};
+    for (int i = 0; i < 10; i++) {
+        if (set_d(axis, L, axis_attrs[i], out[i]) < 0) return NULL;
+    }
+    Py_RETURN_NONE;
+}
 
 static PyObject *py_mahony_update(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
 {
@@ -435,6 +533,10 @@ static PyMethodDef module_methods[] = {
      "estimate_vectors(east, north, up, att, acc) -> (pos, vel, acc - bias, euler, err_x^2 + err_y^2)\n\n"
      "The vectors of Estimator._publish from the three axes, the attitude filter and the last world-frame\n"
      "kinematic acceleration."},
+    {"fuse", (PyCFunction)(void (*)(void))py_fuse, METH_FASTCALL,
+     "fuse(axis, now, z_pos, var_pos, z_vel, var_vel) -> None\n\n"
+     "AxisKalman.propagate(now), .update(POSITION, z_pos, var_pos) and, unless z_vel is None,\n"
+     ".update(VELOCITY, z_vel, var_vel) on the AxisKalman axis, in C."},
     {NULL, NULL, 0, NULL},
 };
 

@@ -1,7 +1,8 @@
 """The compiled estimator path ``vfc._estimator`` gives exactly what the Python filters give.
 
 ``imu_step`` runs ``AttitudeFilter.update`` and the three ``AxisKalman.predict`` in the Python code's
-operation order on the Python objects' own state, and ``euler_from_quat`` is ``sim.rotation``'s. The
+operation order on the Python objects' own state, ``fuse`` an axis's propagate and measurement updates,
+``estimate_vectors`` the vectors of the published estimate, and ``euler_from_quat`` is ``sim.rotation``'s. The
 comparisons here are exact (``==`` on every float, no tolerance): on random states and samples, including
 the accelerometer gate closed and open, and on the recorded sensor readings of a flown mission with a GPS
 outage. A closed-loop flight on the fast path is the Python one bit for bit.
@@ -23,7 +24,7 @@ from sim.sensors import GpsFix
 from vfc.estimator import fastpath
 from vfc.estimator.attitude import AttitudeFilter
 from vfc.estimator.estimator import Estimator
-from vfc.estimator.kalman import AxisKalman
+from vfc.estimator.kalman import POSITION, VELOCITY, AxisKalman
 from vfc.sitl import SimConfig, Simulation
 from vfc.types import Mode
 
@@ -126,6 +127,28 @@ def test_imu_step_equals_update_and_three_predicts() -> None:
         assert _state(att_c, ATT_SLOTS) == _state(att, ATT_SLOTS)
         for a, b in zip(axes_c, axes):
             assert _state(a, AXIS_SLOTS) == _state(b, AXIS_SLOTS)
+
+
+@needs_c
+def test_fuse_equals_propagate_and_updates() -> None:
+    """``fuse`` = AxisKalman.propagate(now), update(POSITION, ...) and, unless z_vel is None,
+    update(VELOCITY, ...): every slot equal (==), also when now is not after t_cov (no propagation)."""
+    rng = np.random.default_rng(16)
+    for i in range(SAMPLES):
+        py = _random_axis(rng)
+        py.propagate(float(rng.uniform(0.0, 1.0)))   # a full covariance
+        py.t_cov = float(rng.uniform(0.0, 2.0))
+        c = _clone(py, AXIS_SLOTS)
+        now = py.t_cov + float(rng.choice((-0.1, 0.0, rng.uniform(1e-3, 1.0))))
+        z_pos, z_vel = (float(v) for v in rng.normal(0, 10, 2))
+        var_pos, var_vel = (float(v) for v in rng.uniform(1e-4, 4.0, 2))
+        with_vel = i % 3 != 0
+        py.propagate(now)
+        py.update(POSITION, z_pos, var_pos)
+        if with_vel:
+            py.update(VELOCITY, z_vel, var_vel)
+        assert _c.fuse(c, now, z_pos, var_pos, z_vel if with_vel else None, var_vel) is None
+        assert _state(c, AXIS_SLOTS) == _state(py, AXIS_SLOTS)
 
 
 @needs_c

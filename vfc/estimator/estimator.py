@@ -287,8 +287,12 @@ class Estimator:
         elif self._baro_ref is None or stale:   # first sample after the alignment or an outage: keep height
             self._baro_ref = baro.altitude - up.p
             return
+        z, var = baro.altitude - self._baro_ref, self.config.baro_std ** 2
+        if _fast is not None and self.use_fastpath:   # the same three calls in one (vfc.estimator.fastpath)
+            _fast.fuse(up, t, z, var, 0.0 if aligning else None, _ZUPT_STD * _ZUPT_STD)
+            return
         up.propagate(t)
-        up.update(POSITION, baro.altitude - self._baro_ref, self.config.baro_std ** 2)
+        up.update(POSITION, z, var)
         if aligning:                            # and at rest means zero velocity (a ZUPT)
             up.update(VELOCITY, 0.0, _ZUPT_STD * _ZUPT_STD)
 
@@ -304,6 +308,9 @@ class Estimator:
         if gap > c.gps_timeout:
             for axis, p, v in ((self.east, e, ve), (self.north, n, vn)):
                 axis.reset(p, v, axis.b, gps.eph, c.gps_vel_std, axis.std[2], t)
+        elif _fast is not None and self.use_fastpath:   # the same calls in one each (vfc.estimator.fastpath)
+            _fast.fuse(self.east, t, e, pos_var, ve, vel_var)
+            _fast.fuse(self.north, t, n, pos_var, vn, vel_var)
         else:
             for axis, p, v in ((self.east, e, ve), (self.north, n, vn)):
                 axis.propagate(t)
@@ -330,6 +337,9 @@ class Estimator:
             if ref is not None:
                 offset = ref[1] + (offset - ref[1]) * min(1.0, (t - ref[0]) / GPS_HEIGHT_TAU)
             self._gps_height_ref = (t, offset)
+            return
+        if _fast is not None and self.use_fastpath:   # the same three calls in one (vfc.estimator.fastpath)
+            _fast.fuse(up, t, u - ref[1], gps.epv * gps.epv, gps.velocity[2], c.gps_vel_std * c.gps_vel_std)
             return
         up.propagate(t)
         up.update(POSITION, u - ref[1], gps.epv * gps.epv)
