@@ -41,6 +41,7 @@ from sim.rotation import euler_from_quat, wrap_pi
 from sim.sensors import BaroSample, GpsFix, GpsSample, SensorReadings
 from vfc.estimator.attitude import AttitudeFilter
 from vfc.estimator.config import DEFAULT_CONFIG, EstimatorConfig
+from vfc.estimator.fastpath import compiled as _fast
 from vfc.estimator.health import SensorWatch
 from vfc.estimator.kalman import POSITION, VELOCITY, AxisKalman
 from vfc.types import NavEstimate
@@ -117,6 +118,7 @@ class Estimator:
         self.north = AxisKalman(c.horiz_accel_psd, c.horiz_bias_psd)
         self.up = AxisKalman(c.vert_accel_psd, c.vert_bias_psd)
         self.watch = SensorWatch()
+        self.use_fastpath = True   # False: the per-tick filters run in Python only (the reference)
         self.time = 0.0
         self.initialised = False
         self.estimate = NavEstimate(attitude_ok=False, altitude_ok=False, position_ok=False)
@@ -201,18 +203,25 @@ class Estimator:
         att = self.attitude
         watch = self.watch
         imu = readings.imu
-        if imu is not None:
-            fwx, fwy, fwz = att.update(imu.gyro, imu.accel, dt)
-            acc = self._acc_in = (fwx, fwy, fwz - c.gravity)
+        if imu is not None and _fast is not None and self.use_fastpath:
+            # The same as the branch below, in one C call (vfc.estimator.fastpath).
+            live = self._horizontal_live
+            self._acc_in = _fast.imu_step(att, imu.gyro, imu.accel, dt, c.gravity, self.up,
+                                          self.east if live else None, self.north if live else None)
             watch.imu = t
-        elif t - watch.imu <= c.imu_timeout:
-            acc = self._acc_in     # a missed sample: hold the last one
         else:
-            acc = self._acc_in = (self.east.b, self.north.b, self.up.b)   # no IMU: no acceleration
-        self.up.predict(acc[2], dt)
-        if self._horizontal_live:
-            self.east.predict(acc[0], dt)
-            self.north.predict(acc[1], dt)
+            if imu is not None:
+                fwx, fwy, fwz = att.update(imu.gyro, imu.accel, dt)
+                acc = self._acc_in = (fwx, fwy, fwz - c.gravity)
+                watch.imu = t
+            elif t - watch.imu <= c.imu_timeout:
+                acc = self._acc_in     # a missed sample: hold the last one
+            else:
+                acc = self._acc_in = (self.east.b, self.north.b, self.up.b)   # no IMU: no acceleration
+            self.up.predict(acc[2], dt)
+            if self._horizontal_live:
+                self.east.predict(acc[0], dt)
+                self.north.predict(acc[1], dt)
         if t >= self._gain_switch:
             self.finish_alignment()
         if t > self._comp_until:
@@ -241,11 +250,15 @@ class Estimator:
         c = self.config
         e, n, u, att, watch = self.east, self.north, self.up, self.attitude, self.watch
         acc = self._acc_in
+        if _fast is not None and self.use_fastpath:
+            pos, vel, acc_est, euler, err2 = _fast.estimate_vectors(e, n, u, att, acc)
+        else:
+            pos, vel, acc_est = (e.p, n.p, u.p), (e.v, n.v, u.v), (acc[0] - e.b, acc[1] - n.b, acc[2] - u.b)
+            euler = euler_from_quat((att.qw, att.qx, att.qy, att.qz))
+            err2 = att.err_x * att.err_x + att.err_y * att.err_y
         return NavEstimate(
-            (e.p, n.p, u.p), (e.v, n.v, u.v), (acc[0] - e.b, acc[1] - n.b, acc[2] - u.b),
-            euler_from_quat((att.qw, att.qx, att.qy, att.qz)), att.rates,
-            self._heading_set and t >= c.att_ok_time and t - watch.imu <= c.imu_timeout
-            and att.err_x * att.err_x + att.err_y * att.err_y < self._err_limit2,
+            pos, vel, acc_est, euler, att.rates,
+            self._heading_set and t >= c.att_ok_time and t - watch.imu <= c.imu_timeout and err2 < self._err_limit2,
             self._baro_ref is not None and t - watch.baro <= c.baro_timeout,
             t - watch.fix <= c.gps_timeout,
         )
@@ -274,8 +287,12 @@ class Estimator:
         elif self._baro_ref is None or stale:   # first sample after the alignment or an outage: keep height
             self._baro_ref = baro.altitude - up.p
             return
+        z, var = baro.altitude - self._baro_ref, self.config.baro_std ** 2
+        if _fast is not None and self.use_fastpath:   # the same three calls in one (vfc.estimator.fastpath)
+            _fast.fuse(up, t, z, var, 0.0 if aligning else None, _ZUPT_STD * _ZUPT_STD)
+            return
         up.propagate(t)
-        up.update(POSITION, baro.altitude - self._baro_ref, self.config.baro_std ** 2)
+        up.update(POSITION, z, var)
         if aligning:                            # and at rest means zero velocity (a ZUPT)
             up.update(VELOCITY, 0.0, _ZUPT_STD * _ZUPT_STD)
 
@@ -291,6 +308,9 @@ class Estimator:
         if gap > c.gps_timeout:
             for axis, p, v in ((self.east, e, ve), (self.north, n, vn)):
                 axis.reset(p, v, axis.b, gps.eph, c.gps_vel_std, axis.std[2], t)
+        elif _fast is not None and self.use_fastpath:   # the same calls in one each (vfc.estimator.fastpath)
+            _fast.fuse(self.east, t, e, pos_var, ve, vel_var)
+            _fast.fuse(self.north, t, n, pos_var, vn, vel_var)
         else:
             for axis, p, v in ((self.east, e, ve), (self.north, n, vn)):
                 axis.propagate(t)
@@ -317,6 +337,9 @@ class Estimator:
             if ref is not None:
                 offset = ref[1] + (offset - ref[1]) * min(1.0, (t - ref[0]) / GPS_HEIGHT_TAU)
             self._gps_height_ref = (t, offset)
+            return
+        if _fast is not None and self.use_fastpath:   # the same three calls in one (vfc.estimator.fastpath)
+            _fast.fuse(up, t, u - ref[1], gps.epv * gps.epv, gps.velocity[2], c.gps_vel_std * c.gps_vel_std)
             return
         up.propagate(t)
         up.update(POSITION, u - ref[1], gps.epv * gps.epv)
