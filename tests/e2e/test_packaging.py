@@ -73,7 +73,7 @@ def test_wheel_and_sdist_build_clean_and_the_wheel_flies_without_a_compiler(tmp_
     names = zipfile.ZipFile(wheels[0]).namelist()
     assert "logs/__init__.py" in names and "vfc/cli.py" in names and not [n for n in names if n.endswith(".so")]
     listed = subprocess.run(["tar", "tzf", str(sdists[0])], capture_output=True, text=True, check=True).stdout
-    assert "sim/_kernel.c" in listed and "vfc/_fastpath.c" in listed and "vfc/_estimator.c" in listed and "setup.py" in listed
+    assert all(name in listed for name in ("sim/_kernel.c", "vfc/_fastpath.c", "vfc/_estimator.c", "setup.py"))
     fresh = tmp_path / "fresh"
     venv.EnvBuilder(with_pip=False).create(fresh)   # this venv's pip installs into it (--python)
     python = str(fresh / "bin" / "python")
