@@ -5,7 +5,8 @@
 ``update``s (``fuse``), the published estimate's vectors (``estimate_vectors``) and
 ``sim.rotation.euler_from_quat``, in the same operation order as the Python code, on the Python objects' own
 state: the estimate is the Python reference's bit for bit (tests/unit/test_estimator_fastpath.py compares
-with ==). ``Estimator`` uses it when it is built and ``Estimator.use_fastpath`` is true; without it the Python filters run alone.
+with ==). ``Estimator`` uses it when it is built and ``Estimator.use_fastpath`` is true; without it the
+Python filters run alone.
 """
 
 from __future__ import annotations
