@@ -13,7 +13,10 @@ Served, read-only (``mavlink_bridge.logfiles`` says what is a log and how the di
 
 * ``@PARAM/param.pck`` (and its ``?start=&count=&withdefaults=`` options): every parameter in ArduPilot's
   packed format (``mavlink_bridge.param_file``);
-* ``/`` (also ``""`` and ``.``): the vehicle's finished MCAP logs, ``/NAME.mcap`` (or ``NAME.mcap``).
+* ``/`` (also ``""`` and ``.``): the vehicle's finished MCAP logs, ``/NAME.mcap`` (or ``NAME.mcap``), and
+  for each of them with attachments a directory ``/NAME/`` holding them (``/NAME/mission_1.waypoints``:
+  the missions as uploaded, byte for byte as in the log). A path names a log, ``@PARAM/param.pck`` or
+  exactly one of those directories and one of its files: nothing deeper, no empty parts.
 
 Opcodes: OpenFileRO, ReadFile, BurstReadFile, ListDirectory, CalcFileCRC32, TerminateSession,
 ResetSessions and None are served. RemoveFile deletes a log only when the log directory allows it
@@ -148,6 +151,19 @@ class _ParamSource:
         pass
 
 
+class _BytesSource:
+    """An attachment, read whole at OpenFileRO."""
+
+    def __init__(self, data: bytes) -> None:
+        self.data, self.size = data, len(data)
+
+    def read(self, offset: int, count: int) -> bytes:
+        return self.data[offset:offset + count]
+
+    def close(self) -> None:
+        pass
+
+
 class _FileSource:
     """A served log, opened at OpenFileRO (its size then is what is served, should it still change)."""
 
@@ -167,7 +183,7 @@ class _FileSource:
 
 @dataclass
 class _Session:
-    source: _ParamSource | _FileSource | None = None
+    source: _ParamSource | _FileSource | _BytesSource | None = None
     last_active: float = 0.0
 
     def close(self) -> None:
@@ -349,13 +365,22 @@ class FtpServer:
                 return path[len(prefix) + 1:]
         return None
 
-    def _source(self, path: str) -> _ParamSource | _FileSource:
+    def _source(self, path: str) -> _ParamSource | _FileSource | _BytesSource:
         query = self._param_query(path)
         if query is not None:
             try:
                 return _ParamSource(self.params(), query)
             except ValueError as err:
                 raise _RefusedError(Err.FAIL_ERRNO, f"FTP: {_printable(path)!r}: {err}", EINVAL) from None
+        inner = path[1:] if path.startswith("/") else path
+        if "/" in inner:
+            parts = inner.split("/")
+            if len(parts) != 2:
+                raise self._not_found(path, "not a served file (a log, or a log's directory and one of its files)")
+            try:
+                return _BytesSource(self.logs.attachment(*parts))
+            except LogAccessError as err:
+                raise self._not_found(path, err.reason) from None
         name = self._log_name(path)
         try:
             return _FileSource(self.logs.open(name))
@@ -407,10 +432,11 @@ class FtpServer:
         trimmed = path.rstrip("/") if len(path) > 1 else path
         if trimmed in ("", "/", ".", "/."):
             entries = [f"F{log.name}\t{log.size}" for log in self.logs.logs()]
+            entries += [f"D{stem}" for stem in self.logs.attachment_dirs()]
         elif trimmed in (PARAM_DIR, "/" + PARAM_DIR):
             entries = [f"F{PARAM_FILE}\t{_ParamSource(self.params(), '').size}"]
         else:
-            raise self._not_found(path, "not a served directory ('/' holds the logs, '@PARAM' the parameters)")
+            entries = [f"F{name}\t{len(data)}" for name, data in self._attachment_dir(path, trimmed).items()]
         entries = entries[req.offset:]
         if not entries:
             raise _RefusedError(Err.EOF)
@@ -421,6 +447,19 @@ class FtpServer:
                 break
             out += raw
         return self._ack(req, bytes(out), req.offset)
+
+    def _attachment_dir(self, path: str, trimmed: str) -> dict[str, bytes]:
+        """The attachments listed by ``/NAME`` (or ``NAME``), else a FileNotFound refusal."""
+        stem = trimmed[1:] if trimmed.startswith("/") else trimmed
+        if "/" in stem or not stem:
+            raise self._not_found(path, "not a served directory ('/' holds the logs and their directories)")
+        try:
+            found = self.logs.attachments_of(stem)
+        except LogAccessError as err:
+            raise self._not_found(path, f"not a served directory: {err.reason}") from None
+        if not found:
+            raise self._not_found(path, "not a served directory: that log has no attachments")
+        return found
 
     def _remove(self, req: Packet) -> bytes:
         path = self._path(req)

@@ -9,6 +9,13 @@ over-long names cannot name anything, and the file is opened relative to the dir
 ``O_NOFOLLOW`` and checked to be the regular file the listing named, so a symlink (leaving the directory or
 not) or a file swapped in meanwhile is refused. Removing a log needs ``allow_erase`` (``vfc run
 --allow-log-erase``); without it nothing is ever deleted.
+
+A finished log's attachments (the missions as uploaded, ``mission_N.waypoints``) are served as the files
+of a directory named after the log's stem (``attachments``: a function reading them from an open log,
+injected by the composition root, as this package may not read MCAP). Only attachments whose names have
+the same plain form (letters, digits, ``._-``, not starting with a dot, at most ``MAX_NAME`` characters)
+are served, the first of any repeated name; a name is looked up among them, never used as a path. A stem
+that is also a served log's name is not a directory (the file wins).
 """
 
 from __future__ import annotations
@@ -16,12 +23,16 @@ from __future__ import annotations
 import os
 import re
 import stat
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import BinaryIO
 
 MAX_NAME = 128
 LOG_NAME = re.compile(rf"[A-Za-z0-9_-][A-Za-z0-9._-]{{0,{MAX_NAME - 6}}}\.mcap")
+PLAIN_NAME = re.compile(rf"[A-Za-z0-9_-][A-Za-z0-9._-]{{0,{MAX_NAME - 1}}}")
+SUFFIX = ".mcap"
+Attachments = Callable[[BinaryIO], Sequence[tuple[str, bytes]]]
 
 
 class LogAccessError(Exception):
@@ -51,11 +62,13 @@ class LogDirectory:
         root: the directory (it need not exist: then nothing is served; None: nothing is served).
         allow_erase: whether ``remove`` may delete a log.
         writing: the file this vehicle writes now (never served), or a callable returning it.
+        attachments: reads (name, bytes) of each attachment of an open log (None: none are served).
     """
 
     root: Path | None
     allow_erase: bool = False
     writing: Path | Callable[[], Path | None] | None = None
+    attachments: Attachments | None = None
 
     def _writing_name(self) -> str | None:
         current = self.writing() if callable(self.writing) else self.writing
@@ -130,3 +143,41 @@ class LogDirectory:
             os.unlink(log.name, dir_fd=dir_fd)
         finally:
             os.close(dir_fd)
+
+    def attachment_dirs(self) -> list[str]:
+        """The stems of the served logs that have served attachments (their directories), oldest first."""
+        if self.attachments is None:
+            return []
+        logs = self.logs()
+        files = {log.name for log in logs}
+        return [stem for stem in (log.name[:-len(SUFFIX)] for log in logs)
+                if stem not in files and self.attachments_of(stem)]
+
+    def attachments_of(self, stem: str) -> dict[str, bytes]:
+        """The served attachments (name -> bytes) of the log ``stem`` + ``.mcap`` (LogAccessError when that
+        is not a served log or ``stem`` is also a log's name)."""
+        if len(stem) > MAX_NAME:
+            raise LogAccessError(stem[:40] + "...", f"name longer than {MAX_NAME} characters", True)
+        log = self.find(stem + SUFFIX)
+        if any(other.name == stem for other in self.logs()):
+            raise LogAccessError(stem, "a log file, not a directory", False)
+        if self.attachments is None:
+            return {}
+        with self.open(log.name) as f:
+            found = self.attachments(f)
+        out: dict[str, bytes] = {}
+        for name, data in found:
+            if PLAIN_NAME.fullmatch(name) and name not in out:
+                out[name] = bytes(data)
+        return out
+
+    def attachment(self, stem: str, name: str) -> bytes:
+        """The bytes of the served attachment ``name`` of the log ``stem`` (LogAccessError if there is none)."""
+        if len(name) > MAX_NAME:
+            raise LogAccessError(name[:40] + "...", f"name longer than {MAX_NAME} characters", True)
+        if not PLAIN_NAME.fullmatch(name):
+            raise LogAccessError(name, "not an attachment name (NAME in a log's directory)", True)
+        found = self.attachments_of(stem)
+        if name not in found:
+            raise LogAccessError(f"{stem}/{name}", "no such attachment", False)
+        return found[name]

@@ -124,14 +124,17 @@ def start_log(sim: Simulation, opts: RunOptions, sysid: int, bridge=None):
 
 def served_logs(opts: RunOptions, current: Callable[[], object]):
     """The log directory MAVLink FTP and the log protocol serve (``mavlink_bridge.logfiles``): the run's
-    --log-dir (default vfc-logs/), read-only unless --allow-log-erase, never the log ``current()`` writes."""
+    --log-dir (default vfc-logs/), read-only unless --allow-log-erase, never the log ``current()`` writes;
+    each finished log's attachments (its missions) read by ``logs.attachments``."""
+    from logs.attachments import read_attachments
     from logs.writer import DEFAULT_LOG_DIR
     from mavlink_bridge.logfiles import LogDirectory
 
     def writing() -> Path | None:
         logger = current()
         return None if logger is None else logger.path
-    return LogDirectory(Path(opts.log_dir or DEFAULT_LOG_DIR), allow_erase=opts.allow_log_erase, writing=writing)
+    return LogDirectory(Path(opts.log_dir or DEFAULT_LOG_DIR), allow_erase=opts.allow_log_erase, writing=writing,
+                        attachments=read_attachments)
 
 
 class Pacer:

@@ -304,3 +304,120 @@ def test_any_payload_gets_at_most_one_reply_and_never_the_outside(hostile_root, 
         source = session.source
         assert source is None or not hasattr(source, "handle") or \
             Path(os.readlink(f"/proc/self/fd/{source.handle.fileno()}")).parent == hostile_root
+
+
+# --- a log's attachments (its missions), under /<stem>/ ------------------------------------------------------
+STEM = "20261201T120000Z_quad_sys1"
+WPL = b"QGC WPL 110\n0\t0\t0\t16\t0\t0\t0\t0\t60.1\t24.9\t10.000\t1\n1\t0\t3\t22\t0\t0\t0\t0\t0.0\t0.0\t10.0\t1\n"
+
+
+def write_mission_log(path: Path, attachments: list[tuple[str, bytes]]) -> None:
+    """A finished MCAP log (with summary) holding ``attachments`` and one metadata record."""
+    from mcap.writer import Writer
+    with open(path, "wb") as f:
+        writer = Writer(f)
+        writer.start()
+        writer.add_metadata("run", {"airframe": "quad"})
+        for i, (name, data) in enumerate(attachments):
+            writer.add_attachment(i, i, name, "text/plain", data)
+        writer.finish()
+
+
+@pytest.fixture
+def mission_root(logdir: Path) -> Path:
+    write_mission_log(logdir / f"{STEM}.mcap", [("mission_1.waypoints", WPL), ("mission_2.waypoints", WPL * 3),
+                                                ("../outside", OUTSIDE), (".hidden", OUTSIDE),
+                                                ("mission_1.waypoints", OUTSIDE)])
+    return logdir
+
+
+def attachment_server(root: Path, **kwargs) -> FtpServer:
+    from logs.attachments import read_attachments
+    return FtpServer(LogDirectory(root, attachments=read_attachments, **kwargs), lambda: PARAMS, clock=lambda: 0.0)
+
+
+def test_attachments_are_listed_under_the_logs_stem(mission_root):
+    """'/' lists the logs and a directory "D<stem>" for the log with attachments; '/<stem>' (and '<stem>/')
+    lists its plain-named attachments with their sizes; hostile or repeated attachment names are not served."""
+    server = attachment_server(mission_root)
+    listing = answer(server, Op.LIST_DIRECTORY, b"/")
+    entries = listing.data[:listing.size].split(b"\0")[:-1]
+    assert entries[-1] == f"D{STEM}".encode() and f"F{STEM}.mcap\t".encode() in b"\n".join(entries)
+    assert sum(e.startswith(b"D") for e in entries) == 1
+    for seq, path in enumerate((f"/{STEM}", f"{STEM}/", f"/{STEM}/")):
+        inner = answer(server, Op.LIST_DIRECTORY, path.encode(), seq=10 + 2 * seq)
+        assert inner.data[:inner.size].split(b"\0")[:-1] == [
+            f"Fmission_1.waypoints\t{len(WPL)}".encode(), f"Fmission_2.waypoints\t{3 * len(WPL)}".encode()]
+
+
+def test_attachment_read_burst_and_crc_equal_the_bytes_logs_reads(mission_root):
+    """OpenFileRO/ReadFile/BurstReadFile/CalcFileCRC32 of '/<stem>/mission_N.waypoints' give exactly the
+    attachment as ``logs.read`` reads it from the MCAP file."""
+    import logs
+    flight = dict(reversed(logs.read(mission_root / f"{STEM}.mcap").attachments))   # the first of a name
+    server = attachment_server(mission_root)
+    for n, session in ((1, 1), (2, 2)):
+        path = f"/{STEM}/mission_{n}.waypoints".encode()
+        expected = flight[f"mission_{n}.waypoints"]
+        opened = answer(server, Op.OPEN_FILE_RO, path, seq=100 * n, session=session)
+        assert struct.unpack("<I", opened.data[:4])[0] == len(expected)
+        read = answer(server, Op.READ_FILE, seq=100 * n + 2, session=session, offset=5, size=20)
+        assert read.data[:read.size] == expected[5:25]
+        burst = [Packet.decode(p) for p in server.handle(
+            request(Op.BURST_READ_FILE, seq=100 * n + 4, session=session, size=0), CLIENT).burst]
+        assert b"".join(p.data[:p.size] for p in burst if p.opcode == Op.ACK) == expected
+        assert nak(burst[-1]) == Err.EOF
+        crc = answer(server, Op.CALC_FILE_CRC32, path, seq=100 * n + 6)
+        assert struct.unpack("<I", crc.data[:4])[0] == ardupilot_crc32(expected)
+
+
+def test_a_log_without_attachments_or_summary_has_no_directory(logdir):
+    """The fixture's logs (no attachments; one not even MCAP) get no directory, and '/<stem>' of them is
+    FileNotFound; a log being written is neither a file nor a directory."""
+    write_mission_log(logdir / f"{STEM}.mcap", [("mission_1.waypoints", WPL)])
+    server = attachment_server(logdir, writing=lambda: logdir / f"{STEM}.mcap")
+    listing = answer(server, Op.LIST_DIRECTORY, b"/")
+    entries = listing.data[:listing.size].split(b"\0")[:-1]
+    assert len(entries) == 2 and not any(e.startswith(b"D") for e in entries) and STEM.encode() not in listing.data
+    assert nak(answer(server, Op.LIST_DIRECTORY, b"/20261201T100000Z_quad_sys1", seq=3)) == Err.FILE_NOT_FOUND
+    assert nak(answer(server, Op.LIST_DIRECTORY, f"/{STEM}".encode(), seq=5)) == Err.FILE_NOT_FOUND
+    assert nak(answer(server, Op.OPEN_FILE_RO, f"/{STEM}/mission_1.waypoints".encode(), seq=7)) == \
+        Err.FILE_NOT_FOUND
+
+
+def attachment_hostile_paths() -> list[bytes]:
+    """Paths into a log's attachment directory that must never read anything (RELIABILITY.md lists them)."""
+    stem, wp = STEM.encode(), b"mission_1.waypoints"
+    return [
+        b"/" + stem + b"/../secret.mcap", b"/" + stem + b"/../" + stem + b".mcap", b"/" + stem + b"/" + wp + b"/..",
+        b"/" + stem + b"/./" + wp, b"/" + stem + b"//" + wp, b"//" + stem + b"/" + wp, b"/" + stem + b"/" + wp + b"/",
+        b"/" + stem + b"/..%2foutside", b"/" + stem + b"/../outside", b"/" + stem + b"/.hidden",
+        b"/" + stem + b"/" + wp + b"\0x", b"/" + stem + b"\0/" + wp, b"/" + stem + b"/" + b"m" * 200,
+        b"/" + b"s" * 200 + b"/" + wp, b"/20261201T130000Z_unknown_sys1/" + wp, b"/" + stem + b".mcap/" + wp,
+        b"/" + stem + b"/MISSION_1.WAYPOINTS", b"/" + stem + b"/mission_9.waypoints", b"/../" + stem + b"/" + wp,
+        b"/" + stem + b"/" + stem + b"/" + wp, b"/" + stem + b"\\" + wp, b"/" + stem + b"/" + wp + b"?start=0",
+        b"/writing_sys1/" + wp, b"/writing_sys1",
+    ]
+
+
+def test_no_hostile_attachment_path_reads_anything(mission_root, hostile_root):
+    """Every hostile path into an attachment directory (traversal out of it, into its log, past its file,
+    empty parts, NULs, over-long names, unknown stems, the stem of the log being written, hidden or
+    traversing attachment names stored in the log): through OpenFileRO, ListDirectory, CalcFileCRC32 and
+    RemoveFile a NAK only, with a notice, nothing deleted, never the outside bytes."""
+    write_mission_log(mission_root / "writing_sys1.mcap", [("mission_1.waypoints", WPL)])
+    server = attachment_server(mission_root, allow_erase=True, writing=lambda: mission_root / "writing_sys1.mcap")
+    paths = attachment_hostile_paths()
+    assert len(paths) >= 8
+    before = sorted(p.name for p in mission_root.iterdir())
+    seq = 0
+    for path in paths + hostile_paths(hostile_root):
+        for opcode in (Op.OPEN_FILE_RO, Op.LIST_DIRECTORY, Op.CALC_FILE_CRC32, Op.REMOVE_FILE):
+            seq += 2
+            response = server.handle(request(opcode, path[:DATA_LEN], seq=seq), CLIENT)
+            assert len(response.replies) == 1 and response.burst is None, (path, opcode)
+            reply = Packet.decode(response.replies[0])
+            assert nak(reply) in (Err.FILE_NOT_FOUND, Err.INVALID_DATA_SIZE), (path, opcode, reply)
+            assert OUTSIDE not in reply.data and response.notice, (path, opcode)
+    assert all(s.source is None for s in server.sessions.values())
+    assert sorted(p.name for p in mission_root.iterdir()) == before
