@@ -23,6 +23,8 @@ from __future__ import annotations
 import itertools
 import re
 import struct
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -94,6 +96,43 @@ def test_mavproxy_default_settings_params_link_ftp_and_logs(launch_vehicle, mavp
     mark = mp.send("log erase")
     mp.expect(r"AP: Log erase refused", 10.0, mark)
     assert log.read_bytes() == content
+    assert vehicle.running(), vehicle.describe()
+
+
+MISSION = Path(__file__).parents[1] / "data" / "missions" / "square.waypoints"
+
+
+@pytest.mark.skipif(not MAVPROXY.exists(), reason=f"MAVProxy is not installed ({MAVPROXY} missing)")
+def test_mavproxy_ftp_gets_a_previous_runs_mission_attachment(launch_vehicle, mavproxy, protocol_kit,  # noqa: F811
+                                                              tmp_path):
+    """A run that flew a mission (``vfc fly``, which uploads it) leaves a log with the attachment
+    ``mission_1.waypoints``; the next ``vfc run`` with the same log directory shows ``/<stem>`` as a
+    directory in MAVProxy's ``ftp list /``, lists the attachment with its size in ``ftp list /<stem>``, and
+    ``ftp get /<stem>/mission_1.waypoints`` writes exactly the attachment ``logs.read`` finds in the MCAP
+    file; a path out of that directory gets a NAK and a STATUSTEXT."""
+    import logs
+    flown = subprocess.run([sys.executable, "-m", "vfc.cli", "fly", str(MISSION), "--speedup", "max"],
+                           cwd=tmp_path, capture_output=True, text=True, timeout=90)
+    assert flown.returncode == 0, flown.stderr
+    (log,) = sorted((tmp_path / "vfc-logs").glob("*.mcap"))
+    attachments = dict(logs.read(log).attachments)
+    mission = attachments["mission_1.waypoints"]
+    assert mission.startswith(b"QGC WPL 110\n") and list(attachments) == ["mission_1.waypoints"]
+    stem = log.name[:-len(".mcap")]
+
+    vehicle = launch_vehicle.start(links=1, speedup=1)
+    mp = mavproxy(f"udpin:127.0.0.1:{vehicle.ports[0]}")
+    mp.expect(r"Detected vehicle 1:1", 30.0)
+    mark = mp.send("ftp list /")
+    mp.expect(rf"^ D {re.escape(stem)}$", 10.0, mark)
+    mark = mp.send(f"ftp list /{stem}")
+    mp.expect(rf"^\s+mission_1\.waypoints\t{len(mission)}$", 10.0, mark)
+    mark = mp.send(f"ftp get /{stem}/mission_1.waypoints m1.waypoints")
+    mp.expect(rf"Wrote {len(mission)} bytes to m1.waypoints", 20.0, mark)
+    same_file(protocol_kit, tmp_path / "m1.waypoints", mission)
+    mark = mp.send(f"ftp get /{stem}/../{log.name} escaped.mcap")
+    mp.expect(r"AP: FTP: refused", 10.0, mark)
+    assert not (tmp_path / "escaped.mcap").exists() or (tmp_path / "escaped.mcap").stat().st_size == 0
     assert vehicle.running(), vehicle.describe()
 
 

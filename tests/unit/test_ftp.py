@@ -265,14 +265,10 @@ def hostile_root(logdir: Path) -> Path:
     return logdir
 
 
-def test_no_hostile_path_reads_anything(hostile_root):
-    """Every hostile path, through OpenFileRO, ListDirectory, CalcFileCRC32 and RemoveFile: a NAK only
-    (FileNotFound, or InvalidDataSize for a NUL inside the name), a notice for the STATUSTEXT, no session
-    left open, nothing deleted, and never a byte of the file outside the root."""
-    server = FtpServer(LogDirectory(hostile_root, allow_erase=True), lambda: PARAMS)
-    paths = hostile_paths(hostile_root)
-    assert len(paths) >= 30
-    before = sorted(p.name for p in hostile_root.iterdir())
+def assert_only_naks(server: FtpServer, paths: list[bytes], root: Path) -> None:
+    """Each path through OpenFileRO, ListDirectory, CalcFileCRC32 and RemoveFile: one NAK FileNotFound (or
+    InvalidDataSize) with a notice and never the outside bytes; no session left open, nothing deleted."""
+    before = sorted(p.name for p in root.iterdir())
     seq = 0
     for path in paths:
         for opcode in (Op.OPEN_FILE_RO, Op.LIST_DIRECTORY, Op.CALC_FILE_CRC32, Op.REMOVE_FILE):
@@ -283,7 +279,17 @@ def test_no_hostile_path_reads_anything(hostile_root):
             assert nak(reply) in (Err.FILE_NOT_FOUND, Err.INVALID_DATA_SIZE), (path, opcode, reply)
             assert OUTSIDE not in reply.data and response.notice, (path, opcode)
     assert all(s.source is None for s in server.sessions.values())
-    assert sorted(p.name for p in hostile_root.iterdir()) == before
+    assert sorted(p.name for p in root.iterdir()) == before
+
+
+def test_no_hostile_path_reads_anything(hostile_root):
+    """Every hostile path, through OpenFileRO, ListDirectory, CalcFileCRC32 and RemoveFile: a NAK only
+    (FileNotFound, or InvalidDataSize for a NUL inside the name), a notice for the STATUSTEXT, no session
+    left open, nothing deleted, and never a byte of the file outside the root."""
+    server = FtpServer(LogDirectory(hostile_root, allow_erase=True), lambda: PARAMS)
+    paths = hostile_paths(hostile_root)
+    assert len(paths) >= 30
+    assert_only_naks(server, paths, hostile_root)
     assert (hostile_root.parent / "secret.mcap").read_bytes() == OUTSIDE
 
 
@@ -409,15 +415,4 @@ def test_no_hostile_attachment_path_reads_anything(mission_root, hostile_root):
     server = attachment_server(mission_root, allow_erase=True, writing=lambda: mission_root / "writing_sys1.mcap")
     paths = attachment_hostile_paths()
     assert len(paths) >= 8
-    before = sorted(p.name for p in mission_root.iterdir())
-    seq = 0
-    for path in paths + hostile_paths(hostile_root):
-        for opcode in (Op.OPEN_FILE_RO, Op.LIST_DIRECTORY, Op.CALC_FILE_CRC32, Op.REMOVE_FILE):
-            seq += 2
-            response = server.handle(request(opcode, path[:DATA_LEN], seq=seq), CLIENT)
-            assert len(response.replies) == 1 and response.burst is None, (path, opcode)
-            reply = Packet.decode(response.replies[0])
-            assert nak(reply) in (Err.FILE_NOT_FOUND, Err.INVALID_DATA_SIZE), (path, opcode, reply)
-            assert OUTSIDE not in reply.data and response.notice, (path, opcode)
-    assert all(s.source is None for s in server.sessions.values())
-    assert sorted(p.name for p in mission_root.iterdir()) == before
+    assert_only_naks(server, paths + hostile_paths(hostile_root), mission_root)
