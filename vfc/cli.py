@@ -188,6 +188,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return run_vehicle(_options(args))
 
 
+def reached_text(reached: list[int], total: int) -> str:
+    """"N of M items reached", and how many MISSION_ITEM_REACHED reports that took when items were reached
+    more than once (a DO_JUMP repeats its items, and each pass is reported, as ArduCopter does)."""
+    text = f"{len(set(reached))} of {total} items reached"
+    return text if len(reached) == len(set(reached)) else f"{text} ({len(reached)} reports: repeats by DO_JUMP)"
+
+
 def _cmd_fly(args: argparse.Namespace) -> int:
     from vfc.app import fly_mission
 
@@ -204,8 +211,7 @@ def _cmd_fly(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(summary.as_dict()))
     else:
-        reached = len(summary.items_reached)
-        print(f"mission {args.mission}: {reached} item(s) reached of {summary.items_total}, "
+        print(f"mission {args.mission}: {reached_text(summary.items_reached, summary.items_total)}, "
               f"flight {summary.flight_time_s:.1f} s, {summary.distance_m:.1f} m flown, "
               f"max tracking error {summary.max_tracking_error_m:.2f} m ({summary.max_tracking_error_of}), "
               f"landing error {'-' if summary.landing_error_m is None else f'{summary.landing_error_m:.2f} m'}, "
