@@ -6,7 +6,7 @@ scale with Dask workers on this machine.
 Mission: benchmarks/data/triangle_60s.waypoints (takeoff to 10 m, a 50 m triangle, land: about 65 s of
 flight; the figure measured is printed). Every configuration flies the same runs (seeds 0..N-1, no wind, no logs):
 
-* reference: ``vfc.app.fly_mission`` in this process, one after another (what ``vfc fly`` does);
+* reference: ``vfc.app.fly.fly_mission`` in this process, one after another (what ``vfc fly`` does);
 * LocalCluster, 1 worker process, then 2 (``vfc sweep``'s default cluster; started before the clock);
 * a separately started ``dask scheduler`` + two ``dask worker --nthreads 1`` processes on 127.0.0.1,
   reached through its address (``vfc sweep --scheduler``), the real distributed path;
@@ -35,7 +35,8 @@ sys.path.insert(0, str(ROOT))
 
 from report import machine_lines, write_section  # noqa: E402
 
-from vfc.app import RunOptions, fly_mission  # noqa: E402
+from vfc.app.fly import fly_mission  # noqa: E402
+from vfc.app.options import RunOptions  # noqa: E402
 from vfc.sweep.axes import Axes  # noqa: E402
 from vfc.sweep.engine import close_local, local_client, run_plan  # noqa: E402
 from vfc.sweep.worker import MissionText, RunSettings  # noqa: E402

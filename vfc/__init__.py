@@ -2,7 +2,7 @@
 
 Sees only sensor samples and commands and produces rotor commands. ENU world frame and FLU body frame, SI
 units. Imports ``sim`` (for sensor sample types and geodesy) but never ``mavlink_bridge`` or ``logs``; only
-the composition roots ``vfc.app`` and ``vfc.cli`` wire all four packages together.
+the composition roots package ``vfc.app`` wires all four packages together; ``vfc.sitl`` is the simulation harness.
 """
 
 __version__ = "0.1.0"

@@ -260,8 +260,8 @@ class E2EKit:
 
 
 def run_vfc(*args: str, timeout: float = 60.0) -> subprocess.CompletedProcess:
-    """``vfc ARGS...`` (``python -m vfc.cli`` of this interpreter), its output captured as text."""
-    return subprocess.run([sys.executable, "-m", "vfc.cli", *args], capture_output=True, text=True,
+    """``vfc ARGS...`` (``python -m vfc`` of this interpreter), its output captured as text."""
+    return subprocess.run([sys.executable, "-m", "vfc", *args], capture_output=True, text=True,
                           timeout=timeout)
 
 

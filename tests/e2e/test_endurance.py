@@ -17,8 +17,8 @@ import pytest
 from survey_plan import write_survey
 
 from sim import airframes
-from vfc.app import RunOptions, build_simulation
-from vfc.cli import main
+from vfc.app.cli import main
+from vfc.app.options import RunOptions, build_simulation
 from vfc.mission import load_mission
 from vfc.sitl import BATTERIES, hover_endurance
 from vfc.types import Mode
@@ -73,7 +73,7 @@ def test_a_ten_minute_qgc_survey_flies_to_completion_on_the_defaults(tmp_path):
     plan = write_survey(tmp_path / "survey.plan", transects=8, length_m=200.0)
     assert len(load_mission(plan).items) > 40
     script = Path(sys.executable).with_name("vfc")
-    cmd = [str(script)] if script.exists() else [sys.executable, "-m", "vfc.cli"]
+    cmd = [str(script)] if script.exists() else [sys.executable, "-m", "vfc"]
     done = subprocess.run([*cmd, "fly", str(plan), "--json", "--no-log", "--speedup", "max"],
                           capture_output=True, text=True, timeout=600, cwd=tmp_path)
     s = json.loads(done.stdout)

@@ -17,7 +17,7 @@ import sys
 from pathlib import Path
 
 from sim.battery import LIPO_CELL_CURVE, cell_energy_wh_per_ah
-from vfc.app import ENDINGS
+from vfc.app.fly import ENDINGS
 from vfc.sitl import BATTERIES
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -26,7 +26,7 @@ MISSION = ROOT / "tests" / "data" / "missions" / "square.waypoints"
 
 def _fly(tmp_path: Path, *extra: str) -> tuple[int, dict, str]:
     script = Path(sys.executable).with_name("vfc")
-    cmd = [str(script)] if script.exists() else [sys.executable, "-m", "vfc.cli"]
+    cmd = [str(script)] if script.exists() else [sys.executable, "-m", "vfc"]
     done = subprocess.run([*cmd, "fly", str(MISSION), "--json", "--no-log", "--speedup", "max", *extra],
                           capture_output=True, text=True, timeout=300, cwd=tmp_path)
     return done.returncode, json.loads(done.stdout), done.stderr

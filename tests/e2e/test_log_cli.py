@@ -6,7 +6,7 @@ are checked against. The log is read with ``logs.read``, with the plain ``mcap``
 a Foxglove-style tool uses (``mcap_ros1``'s ROS 1 decoder built from the schema embedded in the file;
 ``json.loads`` for the JSON channels, checked against their embedded JSON Schema), and through
 ``vfc log info | export | plot | recover``. The ``vfc log`` commands run in-process through
-``vfc.cli.main`` (the console script's entry point) except one, which runs as a process to hold the script
+``vfc.app.cli.main`` (the console script's entry point) except one, which runs as a process to hold the script
 wired.
 """
 
@@ -32,7 +32,7 @@ from mcap_ros1.decoder import DecoderFactory as Ros1DecoderFactory
 import logs
 from logs import channels as ch
 from logs.export import stem
-from vfc.cli import main
+from vfc.app.cli import main
 from vfc.mission import load_mission
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -42,7 +42,7 @@ PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 def _vfc() -> list[str]:
     script = Path(sys.executable).with_name("vfc")
-    return [str(script)] if script.exists() else [sys.executable, "-m", "vfc.cli"]
+    return [str(script)] if script.exists() else [sys.executable, "-m", "vfc"]
 
 
 class Flown:

@@ -69,7 +69,8 @@ def gcs_log(tmp_path_factory) -> Path:
 
     from mavlink_bridge.bridge import MavlinkBridge
     from mavlink_bridge.links import parse_link_url
-    from vfc.app import RunOptions, build_simulation, start_log
+    from vfc.app.options import RunOptions, build_simulation
+    from vfc.app.recording import start_log
     from vfc.types import Mode
 
     out = tmp_path_factory.mktemp("gcs")
@@ -114,7 +115,8 @@ def gcs_log(tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="module")
 def plan_log(tmp_path_factory) -> Path:
-    from vfc.app import RunOptions, fly_mission
+    from vfc.app.fly import fly_mission
+    from vfc.app.options import RunOptions
 
     out = tmp_path_factory.mktemp("plan")
     summary = fly_mission(str(PLAN), RunOptions(speedup=math.inf, log_dir=str(out)))

@@ -21,8 +21,8 @@ from mcap.stream_reader import StreamReader
 import logs
 from logs.info import summarize
 from logs.writer import FlightLogger
-from vfc.app import RunOptions, build_simulation, run_record
-from vfc.cli import main
+from vfc.app.cli import main
+from vfc.app.options import RunOptions, build_simulation, run_record
 from vfc.tracking import TRACKING_ERROR_OF
 from vfc.types import Mode
 
@@ -34,7 +34,7 @@ MISSION = ROOT / "tests" / "data" / "missions" / "square.waypoints"
 def flown(tmp_path_factory) -> tuple[dict, Path]:
     out = tmp_path_factory.mktemp("fly")
     script = Path(sys.executable).with_name("vfc")
-    cmd = [str(script)] if script.exists() else [sys.executable, "-m", "vfc.cli"]
+    cmd = [str(script)] if script.exists() else [sys.executable, "-m", "vfc"]
     done = subprocess.run([*cmd, "fly", str(MISSION), "--json", "--log-dir", str(out)],
                           capture_output=True, text=True, timeout=300, cwd=out)
     assert done.returncode == 0, done.stderr

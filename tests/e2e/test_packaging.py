@@ -71,7 +71,7 @@ def test_wheel_and_sdist_build_clean_and_the_wheel_flies_without_a_compiler(tmp_
     wheels, sdists = list(dist.glob("vfc-*.whl")), list(dist.glob("vfc-*.tar.gz"))
     assert len(wheels) == 1 and len(sdists) == 1, list(dist.iterdir())
     names = zipfile.ZipFile(wheels[0]).namelist()
-    assert "logs/__init__.py" in names and "vfc/cli.py" in names and not [n for n in names if n.endswith(".so")]
+    assert "logs/__init__.py" in names and "vfc/app/cli.py" in names and not [n for n in names if n.endswith(".so")]
     listed = subprocess.run(["tar", "tzf", str(sdists[0])], capture_output=True, text=True, check=True).stdout
     assert all(name in listed for name in ("sim/_kernel.c", "vfc/_fastpath.c", "vfc/_estimator.c", "setup.py"))
     fresh = tmp_path / "fresh"
@@ -92,7 +92,7 @@ def test_wheel_and_sdist_build_clean_and_the_wheel_flies_without_a_compiler(tmp_
     flown = _run([str(fresh / "bin" / "vfc"), "fly", str(mission), "--json", "--no-log"], tmp_path, env)
     summary = json.loads(flown.strip().splitlines()[-1])
     assert summary["completed"] and summary["ended_by"] == "mission_complete", summary
-    probe = ("import vfc; from vfc.app import RunOptions, build_simulation; from vfc.control import fastpath; "
+    probe = ("import vfc; from vfc.app.options import RunOptions, build_simulation; from vfc.control import fastpath; "
              "s = build_simulation(RunOptions()); print(vfc.__file__, s.quad.backend, fastpath.available())")
     where, *backends = _run([python, "-c", probe], tmp_path, env).split()
     assert Path(where).is_relative_to(fresh) and backends == ["python", "False"], (where, backends)

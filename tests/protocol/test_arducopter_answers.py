@@ -308,7 +308,7 @@ def test_vfc_fly_reports_the_same_eleven(tmp_path):
                                                 z, auto)))
     path = tmp_path / "eleven.waypoints"
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
-    vfc = [str(p) for p in (Path(sys.executable).with_name("vfc"),) if p.exists()] or [sys.executable, "-m", "vfc.cli"]
+    vfc = [str(p) for p in (Path(sys.executable).with_name("vfc"),) if p.exists()] or [sys.executable, "-m", "vfc"]
     out = subprocess.run([*vfc, "fly", str(path), "--json", "--no-log", "--home", f"{HOME[0]},{HOME[1]},{HOME[2]}"],
                          capture_output=True, text=True, timeout=200, cwd=tmp_path)
     assert out.returncode == 0, out.stderr[-2000:]

@@ -111,7 +111,7 @@ def test_mavproxy_ftp_gets_a_previous_runs_mission_attachment(launch_vehicle, ma
     ``ftp get /<stem>/mission_1.waypoints`` writes exactly the attachment ``logs.read`` finds in the MCAP
     file; a path out of that directory gets a NAK and a STATUSTEXT."""
     import logs
-    flown = subprocess.run([sys.executable, "-m", "vfc.cli", "fly", str(MISSION), "--speedup", "max"],
+    flown = subprocess.run([sys.executable, "-m", "vfc", "fly", str(MISSION), "--speedup", "max"],
                            cwd=tmp_path, capture_output=True, text=True, timeout=90)
     assert flown.returncode == 0, flown.stderr
     (log,) = sorted((tmp_path / "vfc-logs").glob("*.mcap"))

@@ -11,7 +11,7 @@ from pathlib import Path
 
 def _vfc() -> list[str]:
     script = Path(sys.executable).with_name("vfc")
-    return [str(script)] if script.exists() else [sys.executable, "-m", "vfc.cli"]
+    return [str(script)] if script.exists() else [sys.executable, "-m", "vfc"]
 
 
 def test_a_second_vehicle_on_a_udpin_port_in_use_fails_naming_the_port(launch_vehicle, protocol_kit, tmp_path):

@@ -6,7 +6,7 @@
   MISSION_*, PARAM_*, SET_POSITION_TARGET_*, SET_ATTITUDE_TARGET, MANUAL_CONTROL, RC_CHANNELS_OVERRIDE,
   REQUEST_DATA_STREAM, TIMESYNC, SET_MODE, HEARTBEAT) built from pymavlink's message classes with extreme or
   non-finite fields, or addressed to another system or component.
-- :class:`Bench`: one in-process vehicle (``vfc.app.build_simulation`` and a real ``MavlinkBridge`` on a
+- :class:`Bench`: one in-process vehicle (``vfc.app.options.build_simulation`` and a real ``MavlinkBridge`` on a
   ``udpin`` link on 127.0.0.1) with a ground-station socket and hostile sockets, all real UDP, stepped in
   lockstep with the traffic. The bridge's clock is the simulated time, so the bridge sees the traffic exactly
   as a ``vfc run --speedup 1`` does (every tick reads its socket; retries and timeouts count the same seconds
@@ -310,7 +310,8 @@ class Bench:
                  seed: int = 0, keep: bool = True) -> None:
         from mavlink_bridge.bridge import MavlinkBridge
         from mavlink_bridge.links import LinkSpec
-        from vfc.app import RunOptions, build_simulation, start_log
+        from vfc.app.options import RunOptions, build_simulation
+        from vfc.app.recording import start_log
 
         self.port = free_udp_port()
         self.opts = RunOptions(seed=seed, log_dir=str(tmp_path / "logs"), no_log=not log,

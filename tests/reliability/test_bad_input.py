@@ -11,7 +11,7 @@ bad line, a missing file), parameter file (a bad line, an unknown name, a value 
 file) or command-line value (``--home 91,0,0``, ``--speedup -1``, ``--mavlink tcp:x``, ``--wind abc``,
 ``--airframe nope``, ``--seed -3``), THEN ``vfc`` prints ONE line on stderr naming the file, the line and the
 field (or the flag and the value), no traceback, nothing on stdout, and exits with status 2. The cases run
-through ``vfc.cli.main`` (the console script's entry point) in-process, and two through the installed script.
+through ``vfc.app.cli.main`` (the console script's entry point) in-process, and two through the installed script.
 
 Mission upload. GIVEN a vehicle with a mission, WHEN a ground station uploads an invalid one over MAVLink
 (a latitude of 95, an unknown command, NaN in a legacy MISSION_ITEM, 65535 items, an upload cancelled or
@@ -34,7 +34,7 @@ from hostile import Bench
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from mavlink_bridge.links import LinkSpec, UdpLink
-from vfc.cli import main
+from vfc.app.cli import main
 
 HOME = "-35.363261,149.165230,584"
 PLAN_ITEM = {"type": "SimpleItem", "command": 16, "frame": 3, "params": [0, 0, 0, 0, -35.3632, 149.1652, 10],

@@ -546,7 +546,7 @@ def _local_port(output: str) -> int:
 def _vehicle_vocabulary() -> tuple[tuple[int, ...], tuple[str, ...]]:
     """The commands and parameter names a default vehicle knows (a bridge without links, nothing bound)."""
     from mavlink_bridge.bridge import MavlinkBridge
-    from vfc.app import RunOptions, build_simulation
+    from vfc.app.options import RunOptions, build_simulation
 
     sim = build_simulation(RunOptions(no_log=True))
     bridge = MavlinkBridge(sim, [])

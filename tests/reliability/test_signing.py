@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 import logs
-from vfc.cli import main as vfc_main
+from vfc.app.cli import main as vfc_main
 
 pytestmark = [pytest.mark.protocol, pytest.mark.timeout(90)]
 

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 HOP = Path(__file__).parent / "data" / "hop.waypoints"   # takeoff to 5 m, 12 m east, land: ~21 s simulated
-VFC = [sys.executable, "-c", "import sys; from vfc.cli import main; sys.exit(main())"]
+VFC = [sys.executable, "-c", "import sys; from vfc.app.cli import main; sys.exit(main())"]
 
 
 def vfc(*args: str, timeout: float = 600.0, **kw) -> subprocess.CompletedProcess:

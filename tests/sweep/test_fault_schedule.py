@@ -1,4 +1,4 @@
-"""Faults at a simulated time (vfc.faults), shared by ``vfc fly --fault`` and ``vfc sweep --fault``.
+"""Faults at a simulated time (vfc.sitl.faults), shared by ``vfc fly --fault`` and ``vfc sweep --fault``.
 
 A fault is the SIM_* parameter change ArduPilot SITL uses for the same failure (SIM_GPS_DISABLE,
 SIM_BARO_DISABLE, SIM_ENGINE_FAIL + SIM_ENGINE_MUL: libraries/SITL/SITL.cpp), made after the first
@@ -12,9 +12,10 @@ import json
 import pytest
 from sweep_harness import HOP
 
-from vfc.app import RunOptions, build_simulation, fly_mission
-from vfc.cli import main
-from vfc.faults import Fault, FaultSpecError, parse_fault
+from vfc.app.cli import main
+from vfc.app.fly import fly_mission
+from vfc.app.options import RunOptions, build_simulation
+from vfc.sitl.faults import Fault, FaultSpecError, parse_fault
 
 
 @pytest.mark.parametrize(("text", "fault"), [

@@ -1,7 +1,7 @@
 """`vfc fly`'s line of items reached: distinct items of the mission, with the reports when DO_JUMP repeated
 some (a count of reports alone said "10 item(s) reached of 7" for tests/data/missions/square.waypoints)."""
 
-from vfc.cli import reached_text
+from vfc.app.cli import reached_text
 
 
 def test_items_reached_counts_distinct_items_and_names_the_repeats():

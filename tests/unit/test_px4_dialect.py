@@ -28,7 +28,7 @@ from mavlink_bridge.dialect import (
 )
 from mavlink_bridge.links import default_links
 from mavlink_bridge.params import ParamAlias, decode_value, encode_value
-from vfc.app import RunOptions, build_simulation
+from vfc.app.options import RunOptions, build_simulation
 from vfc.mission import Cmd, Frame, Mission, MissionItem
 from vfc.params import ParamError, ParamRegistry, ParamSpec, ParamType
 from vfc.types import Mode

@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from vfc.faults import FaultSpecError, parse_fault
+from vfc.sitl.faults import FaultSpecError, parse_fault
 
 AXIS_COLUMNS = ("seed", "airframe", "wind_speed", "wind_dir", "wind_gust", "fault")
 

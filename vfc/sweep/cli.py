@@ -1,4 +1,4 @@
-"""The ``vfc sweep`` and ``vfc sweep report`` subcommands (parsers and handlers; ``vfc.cli`` adds them)."""
+"""The ``vfc sweep`` and ``vfc sweep report`` subcommands (parsers and handlers; ``vfc.app.cli`` adds them)."""
 
 from __future__ import annotations
 

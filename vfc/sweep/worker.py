@@ -17,7 +17,8 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from vfc.app import RunOptions, fly_mission
+from vfc.app.fly import fly_mission
+from vfc.app.options import RunOptions
 
 RESULT_COLUMNS = (
     "completed", "ended_by", "ended_detail", "items_reached", "items_total", "flight_time_s", "distance_m",

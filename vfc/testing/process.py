@@ -51,12 +51,12 @@ def wait_for(predicate: Callable[[], T], timeout: float, what: str,
 
 
 def _vfc_command() -> list[str]:
-    """The installed ``vfc`` console script of this interpreter's environment (else ``python -m vfc.cli``)."""
+    """The installed ``vfc`` console script of this interpreter's environment (else ``python -m vfc``)."""
     script = Path(sys.executable).with_name("vfc")
     if script.exists():
         return [str(script)]
     found = shutil.which("vfc")
-    return [found] if found else [sys.executable, "-m", "vfc.cli"]
+    return [found] if found else [sys.executable, "-m", "vfc"]
 
 
 # Runs in the child before it becomes ``vfc``: die with the parent, then exec the real command.

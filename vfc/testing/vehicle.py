@@ -33,7 +33,10 @@ from typing import Any, TypeVar
 from mavlink_bridge.bridge import MavlinkBridge
 from mavlink_bridge.dialect import dialect_named
 from mavlink_bridge.links import LinkSpec
-from vfc.app import Pacer, RunOptions, build_simulation, reboot_vehicle, start_log
+from vfc.app.options import RunOptions, build_simulation
+from vfc.app.pacing import Pacer
+from vfc.app.recording import start_log
+from vfc.app.run import reboot_vehicle
 from vfc.testing.faults import LINK_FAULTS, cleared_params, fault_params
 from vfc.testing.ports import free_udp_port
 from vfc.testing.proxy import CLEAN, CUT, ImpairmentProxy

@@ -13,7 +13,7 @@ start heading; ``params``: every parameter's value at the start), then
   the live bridge decided on wall time; the bridge's other wall-time uses (mission-protocol retries, the
   repeat window of commands) see the recorded wall time of each frame;
 * for a ``vfc fly`` log (no MAVLink traffic): uploads the mission as logged (``/mission``) and runs the
-  same headless procedure as ``vfc fly`` (``vfc.app._fly``: align, AUTO, arm, fly until disarmed);
+  same headless procedure as ``vfc fly`` (``vfc.app.fly.fly_loaded``: align, AUTO, arm, fly until disarmed);
 
 and compares the ``/vehicle/state`` message of every logged tick, byte for byte, with the one the
 re-simulation produces at that tick (``logs.writer.state_message``, what the writer wrote).
@@ -50,7 +50,8 @@ from mavlink_bridge.bridge import MavlinkBridge
 from mavlink_bridge.dialect import dialect_named
 from mavlink_bridge.links import LinkSpec, Peer
 from vfc import __version__
-from vfc.app import RunOptions, _fly, build_simulation
+from vfc.app.fly import fly_loaded
+from vfc.app.options import RunOptions, build_simulation
 from vfc.control import fastpath
 from vfc.mission import Mission, MissionItem
 from vfc.params import ParamError
@@ -58,7 +59,7 @@ from vfc.sitl import Simulation
 
 STATE = ch.STATE
 _LINK = struct.Struct("<dd")   # logs.channels.LINK_SCHEMA: t, gcs_lost
-FLY_TIMEOUT = 3600.0           # s of simulated time: vfc fly's own limit (vfc.app.fly_mission)
+FLY_TIMEOUT = 3600.0           # s of simulated time: vfc fly's own limit (vfc.app.fly.fly_mission)
 
 
 class ResimError(ValueError):
@@ -347,7 +348,7 @@ def _resim_fly(sim: Simulation, opts: RunOptions, mission: Mission, check: State
         check.divergence = Divergence(sim.time, "mission upload", "accepted", f"refused: {result.reason}")
         return
     try:
-        _fly(sim, mission, opts, None, FLY_TIMEOUT, None)
+        fly_loaded(sim, mission, opts, None, FLY_TIMEOUT, None)
     except _StopResim:
         return
     except RuntimeError as err:   # the procedure could not start the mission: the logged flight did

@@ -112,7 +112,7 @@ def parse_param_value(text: str) -> tuple[str, float]:
 
 def _fault(text: str) -> str:
     """``--fault``: checked here, kept as its text (RunOptions.faults; the log's metadata holds it as given)."""
-    from vfc.faults import FaultSpecError, parse_fault
+    from vfc.sitl.faults import FaultSpecError, parse_fault
 
     try:
         return str(parse_fault(text))
@@ -170,7 +170,7 @@ def _add_sim_options(p: argparse.ArgumentParser, default_speedup: float) -> None
 
 
 def _options(args: argparse.Namespace):
-    from vfc.app import RunOptions
+    from vfc.app.options import RunOptions
 
     return RunOptions(airframe=args.airframe, speedup=args.speedup, duration=args.duration, home=args.home,
                       seed=args.seed, wind=args.wind, params_file=args.params_file,
@@ -183,7 +183,7 @@ def _options(args: argparse.Namespace):
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from vfc.app import run_vehicle
+    from vfc.app.run import run_vehicle
 
     return run_vehicle(_options(args))
 
@@ -196,7 +196,7 @@ def reached_text(reached: list[int], total: int) -> str:
 
 
 def _cmd_fly(args: argparse.Namespace) -> int:
-    from vfc.app import fly_mission
+    from vfc.app.fly import fly_mission
 
     tty = sys.stderr.isatty() and not args.json
 
@@ -226,7 +226,7 @@ def _cmd_fly(args: argparse.Namespace) -> int:
 
 def _cmd_replay(args: argparse.Namespace) -> int:
     from mavlink_bridge.links import parse_link_url
-    from vfc.replay import replay_command, resim_command
+    from vfc.app.resim import replay_command, resim_command
 
     if args.resim:
         given = [flag for flag, value in (("--speed", args.speed), ("--mavlink", args.mavlink),
