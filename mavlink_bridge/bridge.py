@@ -89,7 +89,7 @@ class MavlinkBridge:
         self.missions = MissionServer(self.mission_store, self.send, clock, target_system=sysid,
                                       target_component=compid)
         self.log_files = log_files if log_files is not None else LogDirectory(None)
-        self.ftp = FtpServer(self.log_files, self._packed_params, clock)
+        self.ftp = FtpServer(self.log_files, self._packed_params if self.dialect.param_file else None, clock)
         self.log_server = LogServer(self.log_files, lambda: self.vehicle.fc.armed)
         self.paced = PacedStreams()   # FTP bursts, log data and listings: a few frames per round
         self.flavour = dialect.flavour(self)   # the dialect's behaviours (dialect.Flavour: ArduPilot's)

@@ -19,11 +19,12 @@ from typing import TYPE_CHECKING
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from mavlink_bridge.commands import RESULTS
-from mavlink_bridge.params import ParamAlias
 from vfc import __version__
 from vfc.mission.executor import MissionState
 from vfc.mission.items import Cmd
+from vfc.param_names import NamedParam
 from vfc.params import ParamSpec, ParamType
+from vfc.px4_params import HIDDEN_ON_PX4, PX4_ACCEPTED_ONLY, PX4_DEFAULTS, PX4_NAMED
 from vfc.rc_input import ARDUCOPTER_MODE_NUMBERS
 from vfc.types import CommandResult, Event, LandedState, Mode, Result, VehicleStatus
 
@@ -103,24 +104,6 @@ PX4_UNSUPPORTED = {px4_custom_mode(5): "ACRO", px4_custom_mode(8): "RATTITUDE", 
                    px4_custom_mode(3, 2): "POSCTL.SLOW"}
 
 INT = ParamType.INT
-
-# PX4 names for vehicle settings, in PX4's units and types (PX4's parameter reference); each reads and
-# writes the registry parameter it stands for, the one the flight uses.
-PX4_ALIASES: tuple[ParamAlias, ...] = (
-    ParamAlias(ParamSpec("MIS_TAKEOFF_ALT", 2.5, 0.1, 10.0, "m", "Takeoff altitude above home when a takeoff "
-                         "gives none (PILOT_TKOFF_ALT)"), "PILOT_TKOFF_ALT", scale=0.01, zero=2.5),
-    ParamAlias(ParamSpec("MPC_XY_CRUISE", 5.0, 0.2, 20.0, "m/s", "Horizontal speed in missions, Hold "
-                         "repositions and RTL (WPNAV_SPEED)"), "WPNAV_SPEED", scale=0.01),
-    ParamAlias(ParamSpec("RTL_RETURN_ALT", 60.0, 2.0, 3000.0, "m", "Altitude above home RTL climbs to before "
-                         "it returns (RTL_ALT)"), "RTL_ALT", scale=0.01),
-    ParamAlias(ParamSpec("NAV_DLL_ACT", 2, 0, 3, "", "Data link (ground station) loss action: 0 disabled, "
-                         "1 Hold, 2 Return, 3 Land (FS_GCS_ENABLE)", INT), "FS_GCS_ENABLE",
-               values=((0, 0), (1, 7), (2, 1), (3, 5), (2, 2), (2, 3), (3, 4), (2, 6))),
-    ParamAlias(ParamSpec("COM_DL_LOSS_T", 5, 2, 120, "s", "Data link silence that counts as a loss "
-                         "(FS_GCS_TIMEOUT)", INT), "FS_GCS_TIMEOUT"),
-    ParamAlias(ParamSpec("MAV_SYS_ID", 1, 1, 255, "", "This vehicle's MAVLink system id, from the next "
-                         "start (SYSID_THISMAV)", INT), "SYSID_THISMAV"),
-)
 
 # Settings only the PX4 behaviours use (mavlink_bridge.px4); the composition root adds them to the registry
 # of a PX4-flavoured vehicle, so they are logged and re-simulated like every other parameter. The CAL_*
@@ -326,7 +309,8 @@ class Dialect:
         accepted_modes: custom_mode -> vfc mode for requests (None: the inverse of ``modes``).
         mode_names: custom_mode -> name (AVAILABLE_MODES).
         standard_modes: custom_mode -> MAV_STANDARD_MODE.
-        param_aliases: this autopilot's names for registry parameters (served besides the registry's own).
+        param_aliases: this autopilot's names for registry parameters (``vfc.param_names``), served instead
+            of the ``param_hidden`` registry names.
         extra_params: parameters only this flavour's behaviours use (the composition root adds them).
         default_home: lat, lon, alt AMSL, heading deg this autopilot's SITL boots at without ``--home``.
         param_defaults: registry parameter -> this autopilot's default, where it differs from ArduCopter's.
@@ -337,6 +321,8 @@ class Dialect:
             param_index 65535 (ArduPilot's -1, GCS_Param.cpp), not the parameter's index.
         param_int_widths: integer parameters travel as INT8/INT16/INT32 by their storage width (ArduPilot's
             AP_Int8/16/32), not all as INT32 (PX4's).
+        param_hidden: registry parameters not served under their own names (``param_aliases`` stand for them).
+        param_file: MAVLink FTP serves ``@PARAM/param.pck`` (ArduPilot's packed parameter file; PX4 has none).
     """
 
     name: str
@@ -350,7 +336,7 @@ class Dialect:
     accepted_modes: dict[int, Mode] | None = None
     mode_names: dict[int, str] = field(default_factory=dict)
     standard_modes: dict[int, int] = field(default_factory=dict)
-    param_aliases: tuple[ParamAlias, ...] = ()
+    param_aliases: tuple[NamedParam, ...] = ()
     extra_params: tuple[ParamSpec, ...] = ()
     default_home: tuple[float, float, float, float] = (-35.363261, 149.165230, 584.0, 353.0)   # SITL's CMAC
     param_defaults: dict[str, float] = field(default_factory=dict)
@@ -358,6 +344,8 @@ class Dialect:
     param_set_unranged: bool = False
     param_echo_no_index: bool = False
     param_int_widths: bool = False
+    param_hidden: frozenset[str] = frozenset()
+    param_file: bool = True
 
     def custom_mode(self, mode: Mode) -> int:
         """custom_mode number of a vfc mode."""
@@ -437,11 +425,13 @@ PX4 = Dialect(
     accepted_modes=PX4_ACCEPTED,
     mode_names=PX4_MODE_NAMES,
     standard_modes=PX4_STANDARD_MODES,
-    param_aliases=PX4_ALIASES,
-    extra_params=PX4_PARAMS,
+    param_aliases=PX4_NAMED,
+    param_hidden=HIDDEN_ON_PX4,
+    param_file=False,
+    extra_params=PX4_PARAMS + PX4_ACCEPTED_ONLY,
     # PX4 SITL's PX4_HOME_LAT/LON/ALT (Tools/simulation: Zurich, 488 m), facing north.
     default_home=(47.397742, 8.545594, 488.0, 0.0),
-    param_defaults={"RTL_ALT": 6000.0},   # PX4's RTL_RETURN_ALT default, 60 m
+    param_defaults=PX4_DEFAULTS,   # PX4's defaults of the PX4 names, converted (RTL_RETURN_ALT 60 m: RTL_ALT 6000)
     flavour=_px4_flavour,
 )
 

@@ -218,11 +218,12 @@ class FtpServer:
 
     Args:
         logs: the log directory served under ``/``.
-        params: the parameters (index order) for ``@PARAM/param.pck``, asked at every open.
+        params: the parameters (index order) for ``@PARAM/param.pck``, asked at every open; None: no
+            ``@PARAM`` directory (PX4 serves none: its clients download parameters by PARAM_REQUEST_LIST).
         clock: wall time [s] for session timeouts.
     """
 
-    def __init__(self, logs: LogDirectory, params: Callable[[], Sequence[PackedParam]],
+    def __init__(self, logs: LogDirectory, params: Callable[[], Sequence[PackedParam]] | None,
                  clock: Callable[[], float] = time.monotonic) -> None:
         self.logs, self.params, self.clock = logs, params, clock
         self.sessions: dict[tuple[Hashable, int], _Session] = {}
@@ -357,7 +358,10 @@ class FtpServer:
         return name
 
     def _param_query(self, path: str) -> str | None:
-        """The query of a ``@PARAM/param.pck[?query]`` path (None for any other path)."""
+        """The query of a ``@PARAM/param.pck[?query]`` path (None for any other path, and for every path
+        without a ``@PARAM`` directory)."""
+        if self.params is None:
+            return None
         for prefix in (f"{PARAM_DIR}/{PARAM_FILE}", f"/{PARAM_DIR}/{PARAM_FILE}"):
             if path == prefix:
                 return ""
@@ -433,7 +437,7 @@ class FtpServer:
         if trimmed in ("", "/", ".", "/."):
             entries = [f"F{log.name}\t{log.size}" for log in self.logs.logs()]
             entries += [f"D{stem}" for stem in self.logs.attachment_dirs()]
-        elif trimmed in (PARAM_DIR, "/" + PARAM_DIR):
+        elif self.params is not None and trimmed in (PARAM_DIR, "/" + PARAM_DIR):
             entries = [f"F{PARAM_FILE}\t{_ParamSource(self.params(), '').size}"]
         else:
             entries = [f"F{name}\t{len(data)}" for name, data in self._attachment_dir(path, trimmed).items()]

@@ -11,9 +11,10 @@ Each parameter's MAVLink type is ``mav_param_type`` (ArduPilot's per parameter: 
 
 Values travel in the dialect's encoding, advertised in AUTOPILOT_VERSION: ArduPilot's C cast (the float of
 the value) or PX4's byte-wise one (an integer parameter's int32 bytes reinterpreted as the float field).
-A dialect may also serve other names for registry parameters (``ParamAlias``, PX4's names and units), listed
-after the registry's own: reading or setting one reads or sets the parameter it stands for, so the registry
-stays the one truth the flight uses, and a change is echoed under both names.
+A dialect may serve the registry under another autopilot's names (``Dialect.param_aliases``, a
+``vfc.param_names.ParamNames`` view: PX4's names, units and defaults, the ArduCopter names hidden): reading or
+setting one reads or sets the registry parameter it stands for, so the registry stays the one truth the flight
+uses. The naming is ``vfc``'s data; this module only encodes it.
 """
 
 from __future__ import annotations
@@ -21,12 +22,12 @@ from __future__ import annotations
 import logging
 import math
 import struct
-from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
-from vfc.params import ParamError, ParamRegistry, ParamSpec, ParamType, Value, to_float32
+from vfc.param_names import ParamNames
+from vfc.params import ParamError, ParamRegistry, ParamSpec, ParamType, Value
 
 if TYPE_CHECKING:
     from mavlink_bridge.bridge import MavlinkBridge
@@ -53,9 +54,9 @@ def mav_param_type(spec: ParamSpec, int_widths: bool = True) -> int:
     return MAV_INT_TYPES[spec.bits if int_widths else 32]
 
 
-def param_type_name(spec: ParamSpec) -> str:
+def param_type_name(spec: ParamSpec, int_widths: bool = True) -> str:
     """``mav_param_type`` as text: INT8, INT16, INT32 or REAL32."""
-    return mav.enums["MAV_PARAM_TYPE"][mav_param_type(spec)].name.removeprefix("MAV_PARAM_TYPE_")
+    return mav.enums["MAV_PARAM_TYPE"][mav_param_type(spec, int_widths)].name.removeprefix("MAV_PARAM_TYPE_")
 
 
 def _param_id(raw: object) -> str:
@@ -81,100 +82,56 @@ def decode_value(param_value: float, param_type: int, bytewise: bool) -> float |
     return param_value
 
 
-@dataclass(frozen=True, slots=True)
-class ParamAlias:
-    """Another autopilot's name for a registry parameter, in that autopilot's units and type.
-
-    Attributes:
-        spec: the alias's own declaration (name, default, range, units, meaning) as that autopilot has it.
-        target: the registry parameter it stands for.
-        scale: alias value = target value * scale (PX4's m/s for WPNAV_SPEED's cm/s: 0.01).
-        values: for enumerations, (alias value, target value) pairs; the first pair that matches wins, in
-            either direction (so several target values may read as one alias value).
-        zero: what the alias reads when the target is 0 and 0 there means a default (PILOT_TKOFF_ALT 0 is a
-            2.5 m takeoff); None: 0 reads as 0.
-    """
-
-    spec: ParamSpec
-    target: str
-    scale: float = 1.0
-    values: tuple[tuple[Value, Value], ...] = ()
-    zero: Value | None = None
-
-    def _stored(self, value: float) -> Value:
-        return round(value) if self.spec.type is ParamType.INT else to_float32(value)
-
-    def read(self, registry: ParamRegistry) -> Value:
-        """The alias's value now (from the target's)."""
-        target = registry.get(self.target)
-        if self.values:
-            return next((a for a, t in self.values if t == target), self.spec.default)
-        if target == 0 and self.zero is not None:
-            return self._stored(self.zero)
-        return self._stored(target * self.scale)
-
-    def write(self, registry: ParamRegistry, value: object) -> Value:
-        """Check ``value`` against the alias's own declaration, set the target to it (converted); return the
-        alias's value afterwards. ParamError (naming the alias, or the target when its range refuses the
-        converted value) when invalid; nothing is changed then."""
-        checked = ParamRegistry((self.spec,)).check(self.spec.name, value)
-        if self.values:
-            target = next((t for a, t in self.values if a == checked), None)
-            if target is None:
-                raise ParamError(f"{self.spec.name} {checked} has no {self.target} equivalent")
-        else:
-            target = checked / self.scale
-            if registry.spec(self.target).type is ParamType.INT:
-                target = round(target)
-        registry.set(self.target, target)
-        return self.read(registry)
-
-
 class ParamServer:
     """Serves the registry (and the dialect's aliases) to ground stations (see the module docstring)."""
 
     def __init__(self, bridge: MavlinkBridge) -> None:
         self.bridge = bridge
         self._downloads: dict[Peer, int] = {}   # peer -> index of its next PARAM_VALUE, oldest download first
-        self._alias_list = tuple(bridge.dialect.param_aliases)
-        self.aliases = {a.spec.name: a for a in self._alias_list}
-        self._alias_index = {a.spec.name: i for i, a in enumerate(self._alias_list)}
+        self._view: ParamNames | None = None
 
     @property
     def registry(self) -> ParamRegistry:
         """The registry served (the vehicle's; it changes after a reboot)."""
         return self.bridge.vehicle.params
 
-    # --- the served list: the registry's parameters, then the aliases -------------------------------------
+    @property
+    def view(self) -> ParamNames:
+        """The registry under the dialect's names (rebuilt when the registry is a new one)."""
+        reg = self.registry
+        if self._view is None or self._view.registry is not reg:
+            dialect = self.bridge.dialect
+            self._view = ParamNames(reg, dialect.param_aliases, dialect.param_hidden, ranged=False)
+        return self._view
+
+    # --- the served list ----------------------------------------------------------------------------------
     def count(self) -> int:
         """How many parameters are served (PARAM_VALUE.param_count)."""
-        return len(self.registry) + len(self._alias_list)
+        return len(self.view)
 
     def name_at(self, index: int) -> str:
         """The name at param_index ``index`` (IndexError beyond the list)."""
-        reg = self.registry
-        if index < len(reg):
-            return reg.name_at(index)
-        return self._alias_list[index - len(reg)].spec.name
+        return self.view.name_at(index)
 
     def known(self, name: str) -> bool:
         """Whether ``name`` is served."""
-        return name in self.aliases or name in self.registry
+        return name in self.view
 
     def spec(self, name: str) -> ParamSpec:
         """The declaration served for ``name``."""
-        alias = self.aliases.get(name)
-        return alias.spec if alias is not None else self.registry.spec(name)
+        return self.view.spec(name)
 
     def value(self, name: str) -> Value:
         """The value served for ``name``."""
-        alias = self.aliases.get(name)
-        return alias.read(self.registry) if alias is not None else self.registry.get(name)
+        return self.view.get(name)
+
+    def default(self, name: str) -> Value:
+        """The default served for ``name``."""
+        return self.view.default(name)
 
     def index_of(self, name: str) -> int:
         """param_index of a served name."""
-        alias = self._alias_index.get(name)
-        return self.registry.index(name) if alias is None else len(self.registry) + alias
+        return self.view.index(name)
 
     def value_message(self, name: str, by_index: bool = True) -> mav.MAVLink_param_value_message:
         """PARAM_VALUE for ``name``, in the dialect's encoding; ``by_index`` False: param_index 65535, as
@@ -184,13 +141,6 @@ class ParamServer:
         value = encode_value(self.value(name), spec, self.bridge.dialect.bytewise_params)
         ptype = mav_param_type(spec, self.bridge.dialect.param_int_widths)
         return mav.MAVLink_param_value_message(name.encode("ascii"), value, ptype, self.count(), index)
-
-    def _partners(self, name: str) -> list[str]:
-        """The other names of the parameter ``name`` is (its target, or the aliases standing for it)."""
-        alias = self.aliases.get(name)
-        if alias is not None:
-            return [alias.target]
-        return [a.spec.name for a in self._alias_list if a.target == name]
 
     def handle(self, msg, peer: Peer) -> bool:
         """Handle a parameter-protocol message; False if ``msg`` is not one."""
@@ -234,17 +184,15 @@ class ParamServer:
                 if value != int(value):
                     raise ParamError(f"{name}: {value:g} is not a whole number")
                 value = int(value)
-            alias = self.aliases.get(name)
-            if alias is not None:
-                alias.write(reg, value)
+            if name in self.view.named:
+                self.view.set(name, value)
             else:
                 reg.set(name, value, ranged=not self.bridge.dialect.param_set_unranged)
         except (ParamError, OverflowError, ValueError) as err:
             self.bridge.statustext(mav.MAV_SEVERITY_WARNING, f"Param {name} refused: {err}")
             self.bridge.send(self.value_message(name, by_index=False), peer)
             return
-        for served in (name, *self._partners(name)):
-            self.bridge.broadcast(self.value_message(served, by_index=False))
+        self.bridge.broadcast(self.value_message(name, by_index=False))
 
     def pump(self) -> None:
         """Send the next few PARAM_VALUEs of running list downloads (a peer its link has forgotten, expired or

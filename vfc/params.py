@@ -10,7 +10,8 @@ exactly what was set. Components read the registry's ``version`` at tick boundar
 frozen configs when it changed (PX4's ``parameters_updated()``).
 
 ``.parm`` files are the MAVProxy / ArduPilot format: ``NAME VALUE`` or ``NAME,VALUE`` per line, ``#``
-comments and blank lines.
+comments and blank lines; QGroundControl's ``.params`` lines (``SYSID COMPID NAME VALUE TYPE``, tab-separated)
+are read too.
 
     >>> reg = ParamRegistry([ParamSpec("WPNAV_SPEED", 500, 10, 2000, "cm/s", "waypoint speed")])
     >>> reg.set("WPNAV_SPEED", 0.1 + 999.9)
@@ -423,8 +424,11 @@ def load_parm(path: str | os.PathLike[str]) -> list[tuple[str, float, int]]:
         if not text:
             continue
         fields = text.replace(",", " ").split()
+        if len(fields) == 5 and all(_is_int_text(fields[i]) for i in (0, 1, 4)):   # QGroundControl's .params
+            fields = fields[2:4]
         if len(fields) != 2:
-            raise ParamFileError(path, number, f"expected 'NAME VALUE' or 'NAME,VALUE', got {text!r}")
+            raise ParamFileError(path, number, f"expected 'NAME VALUE', 'NAME,VALUE' or QGroundControl's "
+                                 f"'SYSID COMPID NAME VALUE TYPE', got {text!r}")
         name, value_text = fields
         try:
             check_name(name)
@@ -444,9 +448,15 @@ def load_parm(path: str | os.PathLike[str]) -> list[tuple[str, float, int]]:
     return entries
 
 
+def _is_int_text(text: str) -> bool:
+    return text.lstrip("-").isdigit()
+
+
 def apply_parm(registry: ParamRegistry, path: str | os.PathLike[str]) -> dict[str, Value]:
     """Apply a .parm file all or nothing: every line is checked first; on the first bad one a
-    ParamFileError naming file, line, parameter and value is raised and nothing is changed.
+    ParamFileError naming file, line, parameter and value is raised and nothing is changed. ``registry``
+    may be a view with the same ``check`` and ``update`` (``vfc.param_names.ParamNames``: another
+    autopilot's names).
 
     Returns name -> stored value.
     """

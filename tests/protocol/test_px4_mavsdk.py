@@ -42,8 +42,9 @@ pytestmark = pytest.mark.protocol
 
 SPEEDUP = 10
 HOME_GEO = Home(HOME[0], HOME[1], HOME[2])
-# A quicker landing than the defaults (10 m at 0.5 m/s), a 1 s hover over home; nothing else changed.
-PARAMS = {"RTL_LOIT_TIME": 1000, "LAND_ALT_LOW": 200, "LAND_SPEED": 100}
+# In PX4's names (a --params file on this flavour): a quicker landing than PX4's defaults (below 5 m at
+# 0.7 m/s): below 2 m at 1 m/s; a 1 s hover over home; nothing else changed.
+PARAMS = {"RTL_LAND_DELAY": 1.0, "MPC_LAND_ALT2": 2.0, "MPC_LAND_SPEED": 1.0}
 TRUTH_RATE = 50.0          # Hz (simulated time) of HIL_STATE_QUATERNION
 TELEMETRY_RATE = 10.0      # Hz of the position and attitude MAVSDK decodes
 PHASE_TIMEOUT = 40.0       # s of wall time for one phase of a flight
@@ -193,10 +194,9 @@ def _fly(c: Px4Client, vehicle, kit) -> Flight:
     v["health"], v["home"], v["mode_before_arm"] = c.telemetry.health(), c.telemetry.home(), c.mode()
     v["armed_before_arm"], v["in_air_before_arm"] = c.telemetry.armed(), c.telemetry.in_air()
 
-    # MIS_TAKEOFF_ALT through the action plugin, read back through param under both names.
+    # MIS_TAKEOFF_ALT through the action plugin, read back through param.
     c.action.set_takeoff_altitude(TAKEOFF_ALT)
     v["MIS_TAKEOFF_ALT"] = c.param.get_param_float("MIS_TAKEOFF_ALT")
-    v["PILOT_TKOFF_ALT"] = c.param.get_param_float("PILOT_TKOFF_ALT")
     m["arm"] = sim_now(c)
     c.action.arm()
     c.action.takeoff()
@@ -208,7 +208,7 @@ def _fly(c: Px4Client, vehicle, kit) -> Flight:
 
     # goto_location at MPC_XY_CRUISE (set through param), then back at set_current_speed.
     c.param.set_param_float("MPC_XY_CRUISE", CRUISE)
-    v["WPNAV_SPEED"] = c.param.get_param_float("WPNAV_SPEED")
+    v["MPC_XY_CRUISE"] = c.param.get_param_float("MPC_XY_CRUISE")
     lat, lon = geo_of(HOME_GEO, 30.0, 0.0)
     m["goto_out"] = sim_now(c)
     c.action.goto_location(lat, lon, HOME[2] + TAKEOFF_ALT, float("nan"))
@@ -247,7 +247,7 @@ def _fly(c: Px4Client, vehicle, kit) -> Flight:
 
     # RTL after the mission, at RTL_RETURN_ALT; hold during the return, then return_to_launch.
     c.action.set_return_to_launch_altitude(RTL_RETURN_ALT)
-    v["RTL_ALT"] = c.param.get_param_int("RTL_ALT")   # an integer, as ArduCopter's AP_Int32
+    v["RTL_RETURN_ALT"] = c.param.get_param_float("RTL_RETURN_ALT")   # a float, as PX4's
     c.mission.set_return_to_launch_after_mission(True)
     c.mission.upload_mission(MissionPlan(plan_items([(0.0, 30.0)])))
     m["mission2"] = sim_now(c)
@@ -378,21 +378,21 @@ def test_flight_modes_armed_in_air_landed_state(flight):
 # --- action --------------------------------------------------------------------------------------------
 @pytest.mark.timeout(60)
 def test_takeoff_climbs_to_mis_takeoff_alt(flight):
-    """set_takeoff_altitude writes MIS_TAKEOFF_ALT (read back as 8 m, PILOT_TKOFF_ALT 800 cm: one setting);
-    takeoff (no altitude given) climbs there: the truth holds 8 m to ALT_TOL once in Hold."""
+    """set_takeoff_altitude writes MIS_TAKEOFF_ALT (read back as 8 m); takeoff (no altitude given) climbs
+    there: the truth holds 8 m to ALT_TOL once in Hold."""
     v, m, c = flight.values, flight.marks, flight.client
-    assert v["MIS_TAKEOFF_ALT"] == pytest.approx(TAKEOFF_ALT) and v["PILOT_TKOFF_ALT"] == pytest.approx(800.0)
+    assert v["MIS_TAKEOFF_ALT"] == pytest.approx(TAKEOFF_ALT)
     held = window(c, m["airborne"], m["goto_out"])
     assert held and all(abs(t.alt - HOME[2] - TAKEOFF_ALT) < ALT_TOL for t in held), [t.alt for t in held]
 
 
 @pytest.mark.timeout(60)
 def test_goto_at_cruise_speed_and_current_speed(flight):
-    """goto_location flies 30 m north at MPC_XY_CRUISE = 3 m/s (WPNAV_SPEED reads 300 cm/s: the same
-    setting), and back after set_current_speed(6) at 6 m/s, each held to SPEED_TOL, arriving within 0.5 m
+    """goto_location flies 30 m north at MPC_XY_CRUISE = 3 m/s (set and read back through param), and back
+    after set_current_speed(6) at 6 m/s, each held to SPEED_TOL, arriving within 0.5 m
     (the wait) at the commanded altitude (ALT_TOL)."""
     v, m, c = flight.values, flight.marks, flight.client
-    assert v["WPNAV_SPEED"] == pytest.approx(CRUISE * 100)
+    assert v["MPC_XY_CRUISE"] == pytest.approx(CRUISE)
     out = cruise_speed(window(c, m["goto_out"], m["goto_out_done"]))
     back = cruise_speed(window(c, m["goto_back"], m["goto_back_done"]))
     assert out == pytest.approx(CRUISE, abs=SPEED_TOL), out
@@ -403,12 +403,12 @@ def test_goto_at_cruise_speed_and_current_speed(flight):
 
 @pytest.mark.timeout(60)
 def test_hold_stops_the_return_and_rtl_climbs_to_rtl_return_alt(flight):
-    """The mission's RTL climbs from 8 m to RTL_RETURN_ALT (12 m, set through action; RTL_ALT reads 1200
-    cm) before it returns (the truth's highest point to ALT_TOL); action.hold() on the way stops the
+    """The mission's RTL climbs from 8 m to RTL_RETURN_ALT (12 m, set through action, read back through
+    param) before it returns (the truth's highest point to ALT_TOL); action.hold() on the way stops the
     vehicle: 3 s of simulated time later its speed is below 0.3 m/s and stays so; return_to_launch()
     resumes and lands within 1.5 m of home."""
     v, m, c = flight.values, flight.marks, flight.client
-    assert v["RTL_ALT"] == pytest.approx(RTL_RETURN_ALT * 100)
+    assert v["RTL_RETURN_ALT"] == pytest.approx(RTL_RETURN_ALT)
     still = window(c, m["hold"] + 3.0, m["hold_end"])
     assert len(still) > 10 and cruise_speed(still, 0.5) < 0.3, cruise_speed(still, 0.5)
     top = max(t.alt for t in window(c, m["rtl"], m["hold"])) - HOME[2]
@@ -489,8 +489,8 @@ def fly_offboard(vehicle, listener, kit) -> OffboardFlight:
     c.param.set_param_int("COM_OBL_RC_ACT", 5)     # offboard lost: Hold
     c.param.set_param_int("NAV_DLL_ACT", 3)        # data link lost: Land
     c.param.set_param_int("COM_DL_LOSS_T", 4)
-    v["FS_GCS_ENABLE"] = c.param.get_param_int("FS_GCS_ENABLE")
-    v["FS_GCS_TIMEOUT"] = c.param.get_param_float("FS_GCS_TIMEOUT")
+    v["NAV_DLL_ACT"] = c.param.get_param_int("NAV_DLL_ACT")
+    v["COM_DL_LOSS_T"] = c.param.get_param_int("COM_DL_LOSS_T")   # 4 s: below PX4's documented 5, taken as PX4 does
     c.action.set_takeoff_altitude(5.0)
     c.action.arm()
     c.action.takeoff()
@@ -537,8 +537,8 @@ def test_offboard_setpoints_and_the_failsafes_when_they_stop(launch_vehicle, mav
     0.5 s (below 2 Hz) + COM_OF_LOSS_T (1 s) later the vehicle leaves OFFBOARD for Hold (COM_OBL_RC_ACT 5),
     seen by a silent listener: 1.5 s, within 1.4 s after the destruction began and 1.7 s after it ended (one
     20 ms watch, a heartbeat period of 0.1 s wall at 10x, the listener's lag); its heartbeats stop too, so
-    COM_DL_LOSS_T (4 s, FS_GCS_TIMEOUT reads 4) after the last one (once a wall second, so up to 1 s before)
-    it lands (NAV_DLL_ACT 3 = FS_GCS_ENABLE 5): 2.9 s after the destruction began to 4.2 s after it ended."""
+    COM_DL_LOSS_T (4 s, read back as 4) after the last one (once a wall second, so up to 1 s before)
+    it lands (NAV_DLL_ACT 3, read back as 3): 2.9 s after the destruction began to 4.2 s after it ended."""
     listener_port = protocol_kit.free_udp_port()
     listener = mavlink_client(listener_port, heartbeat=False)
     vehicle = launch_vehicle.start(
@@ -561,7 +561,7 @@ def test_offboard_setpoints_and_the_failsafes_when_they_stop(launch_vehicle, mav
     for t in window(c, m["velocity"], m["stop"]):
         assert abs(t.alt - HOME[2] - 5.0) < ALT_TOL
 
-    assert f.values["FS_GCS_ENABLE"] == 5 and f.values["FS_GCS_TIMEOUT"] == pytest.approx(4.0)
+    assert f.values["NAV_DLL_ACT"] == 3 and f.values["COM_DL_LOSS_T"] == 4
     assert _first(listener, f.closing - 0.2, _heartbeat(PX4_OFFBOARD)) is not None
     hold = _first(listener, f.closing, _heartbeat(PX4_AUTO_LOITER))
     land = _first(listener, f.closing, _heartbeat(PX4_AUTO_LAND))

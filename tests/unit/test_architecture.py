@@ -35,7 +35,8 @@ HARNESS_PACKAGES = ("vfc.sitl",)
 # What the bridge and the logs may import of vfc and sim: the vehicle boundary (module or package prefixes).
 SURFACE = ("vfc", "vfc.types", "vfc.vehicle", "vfc.snapshot", "vfc.mission.items", "vfc.mission.files",
            "vfc.mission.geo", "vfc.mission.validate", "vfc.mission.executor", "vfc.mission.feasibility",
-           "vfc.mission", "vfc.params", "vfc.param_specs", "vfc.orbit", "vfc.tracking", "vfc.rc_input",
+           "vfc.mission", "vfc.params", "vfc.param_specs", "vfc.param_names", "vfc.px4_params", "vfc.orbit",
+           "vfc.tracking", "vfc.rc_input",
            "sim.geodesy", "sim.rotation")
 # Layer -> layers it may import (besides itself).
 MAY_IMPORT = {

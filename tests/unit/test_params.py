@@ -28,6 +28,7 @@ from vfc.params import (
 )
 
 INT = ParamType.INT
+FORMATS = "'NAME VALUE', 'NAME,VALUE' or QGroundControl's 'SYSID COMPID NAME VALUE TYPE'"
 SPECS = (
     ParamSpec("WPNAV_SPEED", 500, 10, 2000, "cm/s", "Waypoint horizontal speed"),
     ParamSpec("SYSID_THISMAV", 1, 1, 255, "", "MAVLink system id", type=INT, reboot_required=True),
@@ -223,8 +224,8 @@ def test_load_parm_reads_both_separators_comments_and_blank_lines(tmp_path):
 
 
 @pytest.mark.parametrize(("line", "message"), [
-    ("WPNAV_SPEED", "expected 'NAME VALUE' or 'NAME,VALUE', got 'WPNAV_SPEED'"),
-    ("WPNAV_SPEED 1 2", "expected 'NAME VALUE' or 'NAME,VALUE', got 'WPNAV_SPEED 1 2'"),
+    ("WPNAV_SPEED", f"expected {FORMATS}, got 'WPNAV_SPEED'"),
+    ("WPNAV_SPEED 1 2", f"expected {FORMATS}, got 'WPNAV_SPEED 1 2'"),
     ("wpnav_speed 100", "field 'name': invalid parameter name 'wpnav_speed': use 1 to 16 characters of "
                         "A-Z, 0-9 and _"),
     ("WPNAV_SPEED fast", "WPNAV_SPEED: field 'value': 'fast' is not a number"),

@@ -1,5 +1,5 @@
 """The PX4 flavour in-process: its tables (px4_custom_mode.h numbering, PX4 SITL's ports, byte-wise
-parameters, PX4's parameter names as aliases of the vehicle's settings) and its behaviours on a real
+parameters; PX4's parameter names are tests/unit/test_px4_param_names.py) and its behaviours on a real
 simulation with a bridge that has no sockets (the wall clock is the test's, 1:1 with simulated time).
 The flights over UDP with MAVSDK are tests/protocol/test_px4_mavsdk.py."""
 
@@ -27,10 +27,10 @@ from mavlink_bridge.dialect import (
     px4_mode_parts,
 )
 from mavlink_bridge.links import default_links
-from mavlink_bridge.params import ParamAlias, decode_value, encode_value
+from mavlink_bridge.params import decode_value, encode_value
 from vfc.app.options import RunOptions, build_simulation
 from vfc.mission import Cmd, Frame, Mission, MissionItem
-from vfc.params import ParamError, ParamRegistry, ParamSpec, ParamType
+from vfc.params import ParamRegistry, ParamSpec, ParamType
 from vfc.types import Mode
 
 HOME = (-35.363261, 149.165230, 584.0, 353.0)
@@ -97,44 +97,6 @@ def _registry() -> ParamRegistry:
     return build_simulation(RunOptions(flavour="px4")).params
 
 
-def _alias(name: str) -> ParamAlias:
-    return next(a for a in PX4.param_aliases if a.spec.name == name)
-
-
-def test_aliases_read_and_write_the_vehicles_settings():
-    """MPC_XY_CRUISE m/s is WPNAV_SPEED cm/s; MIS_TAKEOFF_ALT m is PILOT_TKOFF_ALT cm, reading 2.5 m while that
-    is 0 (0 = 2.5 m); NAV_DLL_ACT 1/2/3 (Hold/Return/Land) is FS_GCS_ENABLE 7/1/5 and FS_GCS_ENABLE 2, 3, 4
-    read as the nearest; COM_DL_LOSS_T is FS_GCS_TIMEOUT; MAV_SYS_ID is SYSID_THISMAV."""
-    reg = _registry()
-    assert _alias("MPC_XY_CRUISE").read(reg) == pytest.approx(5.0)
-    assert _alias("MPC_XY_CRUISE").write(reg, 3.0) == pytest.approx(3.0) and reg["WPNAV_SPEED"] == 300.0
-    assert reg["PILOT_TKOFF_ALT"] == 0 and _alias("MIS_TAKEOFF_ALT").read(reg) == 2.5
-    _alias("MIS_TAKEOFF_ALT").write(reg, 8.0)
-    assert reg["PILOT_TKOFF_ALT"] == 800.0
-    dll = _alias("NAV_DLL_ACT")
-    for px4, ap in ((0, 0), (1, 7), (2, 1), (3, 5)):
-        dll.write(reg, px4)
-        assert reg["FS_GCS_ENABLE"] == ap and dll.read(reg) == px4
-    for ap, px4 in ((2, 2), (3, 2), (4, 3)):
-        reg.set("FS_GCS_ENABLE", ap)
-        assert dll.read(reg) == px4
-    _alias("COM_DL_LOSS_T").write(reg, 4)
-    assert reg["FS_GCS_TIMEOUT"] == 4.0
-    _alias("MAV_SYS_ID").write(reg, 7)
-    assert reg["SYSID_THISMAV"] == 7
-
-
-def test_an_alias_refuses_what_its_own_spec_refuses_and_changes_nothing():
-    """A value outside the alias's PX4 range is refused naming the alias, and the setting is untouched."""
-    reg = _registry()
-    before = reg.snapshot()
-    with pytest.raises(ParamError, match="MPC_XY_CRUISE 25 out of range"):
-        _alias("MPC_XY_CRUISE").write(reg, 25.0)
-    with pytest.raises(ParamError, match="NAV_DLL_ACT"):
-        _alias("NAV_DLL_ACT").write(reg, 4)
-    assert reg.snapshot() == before
-
-
 def test_px4_parameters_exist_only_in_the_px4_flavour():
     """COM_OF_LOSS_T, COM_OBL_RC_ACT, MPC_XY_VEL_MAX, NAV_RCL_ACT, COM_RC_LOSS_T and the fixed calibration
     ids join the registry of a PX4 vehicle (logged like any parameter); an ArduPilot vehicle has none."""
@@ -194,10 +156,10 @@ def px4() -> Px4Vehicle:
 
 def test_boots_into_hold_and_takeoff_uses_mis_takeoff_alt(px4):
     """Once it has a position the vehicle is in Hold (GUIDED, reported AUTO.LOITER); NAV_TAKEOFF without an
-    altitude is reported AUTO.TAKEOFF while it climbs to MIS_TAKEOFF_ALT (set just before, 6 m: the alias is
+    altitude is reported AUTO.TAKEOFF while it climbs to MIS_TAKEOFF_ALT (set just before, 6 m: the PX4 name is
     read at the command, not at the next configuration refresh), then Hold; the truth holds 6 m to 0.3 m."""
     assert px4.fc.mode is Mode.GUIDED and px4.reported() == PX4_AUTO_LOITER
-    px4.bridge.params.aliases["MIS_TAKEOFF_ALT"].write(px4.sim.params, 6.0)
+    px4.bridge.params.view.set("MIS_TAKEOFF_ALT", 6.0)
     assert px4.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1).ok
     assert px4.command(mav.MAV_CMD_NAV_TAKEOFF).ok
     px4.run(0.5)

@@ -16,7 +16,7 @@ import sys
 from mavlink_bridge.links import LinkError
 from sim import airframes
 from vfc.mission import MissionFileError
-from vfc.params import ParamError, ParamFileError, ParamRegistry, format_value
+from vfc.params import ParamError, ParamFileError, format_value
 
 
 def _finite(what: str, text: str) -> float:
@@ -281,15 +281,18 @@ def _cmd_airframes(_args: argparse.Namespace) -> int:
 
 
 def _cmd_params(args: argparse.Namespace) -> int:
+    from mavlink_bridge.dialect import dialect_named
     from mavlink_bridge.params import param_type_name
-    from vfc.sitl import parameter_specs
+    from vfc.app.options import named_params, registry_for
 
-    reg = ParamRegistry(parameter_specs(), airframe=args.airframe)
+    int_widths = dialect_named(args.flavour).param_int_widths
+    reg = named_params(registry_for(args.flavour, args.airframe)[0], args.flavour)
     for name in reg.names():
         spec = reg.spec(name)
         units = f" [{spec.units}]" if spec.units else ""
         role = "compat" if spec.compat else "acts"   # compatibility only, or what it changes (the description)
-        print(f"{name:16s} {format_value(reg.get(name)):>12s}{units:10s} {param_type_name(spec):6s} {role:6s} "
+        ptype = param_type_name(spec, int_widths)
+        print(f"{name:16s} {format_value(reg.get(name)):>12s}{units:10s} {ptype:6s} {role:6s} "
               f"{spec.description} (range {format_value(spec.min)} .. {format_value(spec.max)})")
     return 0
 
@@ -391,6 +394,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_airframes)
     p = sub.add_parser("params", help="list every parameter with its default")
     p.add_argument("--airframe", type=_airframe, default="luukkonen2011")
+    p.add_argument("--flavour", choices=("ardupilot", "px4"), default="ardupilot",
+                   help="list the parameters as this flavour serves them: ardupilot (ArduCopter's names) or "
+                        "px4 (PX4's names, types and defaults; vfc's VFC_* and the simulator's SIM_* in both)")
     p.set_defaults(func=_cmd_params)
     _add_log_commands(sub)
     from vfc.sweep.cli import add_sweep_commands

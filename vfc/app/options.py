@@ -9,6 +9,7 @@ from dataclasses import dataclass, field, replace
 from sim.environment import WindModel
 from sim.geodesy import Home
 from vfc.mission.geo import heading_from_compass_deg
+from vfc.param_names import ParamNames
 from vfc.params import ParamRegistry, apply_parm
 from vfc.sitl import SimConfig, Simulation, parameter_specs
 from vfc.sitl.faults import FaultSchedule, parse_fault
@@ -43,17 +44,36 @@ class RunOptions:
     faults: list[str] = field(default_factory=list)   # "gps@30", "motor2@40:0.6" (vfc.sitl.faults)
 
 
-def build_simulation(opts: RunOptions, home_override: tuple[float, float, float] | None = None) -> Simulation:
-    """A Simulation configured from the options (parameter file applied, all or nothing)."""
-    specs = parameter_specs()
+def registry_for(flavour: str, airframe: str) -> tuple[ParamRegistry, tuple[float, ...]]:
+    """A vehicle's parameters on ``flavour`` (that flavour's own settings and defaults added,
+    mavlink_bridge.dialect) and that flavour's SITL home."""
+    specs = list(parameter_specs())
     default_home: tuple[float, ...] = DEFAULT_HOME
-    if opts.flavour != "ardupilot":   # that flavour's settings and its SITL's home (mavlink_bridge.dialect)
+    if flavour != "ardupilot":
         from mavlink_bridge.dialect import dialect_named
 
-        dialect = dialect_named(opts.flavour)
+        dialect = dialect_named(flavour)
         specs = [replace(spec, default=dialect.param_defaults[spec.name]) if spec.name in dialect.param_defaults
                  else spec for spec in specs] + list(dialect.extra_params)
         default_home = dialect.default_home
+    return ParamRegistry(specs, airframe=airframe), default_home
+
+
+def named_params(registry: ParamRegistry, flavour: str) -> ParamNames:
+    """``registry`` under the names a user of ``flavour`` knows (PX4's on px4; the registry's own on
+    ardupilot): what ``--params`` files and ``vfc params --flavour`` use."""
+    if flavour == "ardupilot":
+        return ParamNames(registry)
+    from mavlink_bridge.dialect import dialect_named
+
+    dialect = dialect_named(flavour)
+    return ParamNames(registry, dialect.param_aliases, dialect.param_hidden)
+
+
+def build_simulation(opts: RunOptions, home_override: tuple[float, float, float] | None = None) -> Simulation:
+    """A Simulation configured from the options: the parameter file applied (all or nothing) under the
+    flavour's names, then ``extra_params`` (a flavour's name, or the registry's own, as a log stores it)."""
+    params, default_home = registry_for(opts.flavour, opts.airframe)
     home = opts.home or home_override or default_home
     lat, lon, alt = home[0], home[1], home[2]
     heading = home[3] if len(home) > 3 else 0.0
@@ -61,11 +81,11 @@ def build_simulation(opts: RunOptions, home_override: tuple[float, float, float]
     if opts.wind:
         w = opts.wind
         wind = WindModel(speed=w[0], direction_deg=w[1], gust=w[2] if len(w) > 2 else 0.0)
-    params = ParamRegistry(specs, airframe=opts.airframe)
+    named = named_params(params, opts.flavour)
     if opts.params_file:
-        apply_parm(params, opts.params_file)
+        apply_parm(named, opts.params_file)
     for name, value in opts.extra_params.items():
-        params.set(name, value)
+        (named if name in named else params).set(name, value)
     config = SimConfig(airframe=opts.airframe, home=Home(lat, lon, alt), seed=opts.seed, wind=wind,
                        start_yaw=heading_from_compass_deg(heading))
     sim = Simulation(config, params)
