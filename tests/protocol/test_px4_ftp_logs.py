@@ -51,12 +51,13 @@ def test_ftp_and_log_files_download_a_runs_mcap(launch_vehicle, tmp_path):
     vehicle = launch_vehicle.start(speedup=5, args=["--flavour", "px4", "--log-dir", str(log_dir)])
     c = _start_client(vehicle)
     try:
-        listing = Ftp(c.system).list_directory("/")
+        ftp = Ftp(c.system)   # one instance, kept while its transfers run (a collected one frees their callbacks)
+        listing = ftp.list_directory("/")
         files = [str(f) for f in listing.entries]
         assert any(log_path.name in f for f in files), files
         ftp_dir = tmp_path / "ftp"
         ftp_dir.mkdir()
-        _wait_result(lambda cb: Ftp(c.system).download_async(f"/{log_path.name}", str(ftp_dir), False, cb),
+        _wait_result(lambda cb: ftp.download_async(f"/{log_path.name}", str(ftp_dir), False, cb),
                      (FtpResult.SUCCESS,))
         assert (ftp_dir / log_path.name).read_bytes() == original
         log_files = LogFiles(c.system)   # one instance: it downloads only entries it listed itself
