@@ -144,7 +144,7 @@ class ParamNames:
         if name in self._index:
             return
         if isinstance(name, str) and name in self._by_target:
-            raise _renamed(name, self._by_target[name])
+            raise _renamed(name, self.named[self._by_target[name]].spec)
         if isinstance(name, str) and name in self.registry:
             raise ParamError(f"parameter {name!r} has no name in this flavour (it keeps its default here)")
         raise UnknownParamError(name, self._names)
@@ -216,5 +216,6 @@ class ParamNames:
         return self.update({name: value})[name]
 
 
-def _renamed(name: str, served: str) -> ParamError:
-    return ParamError(f"parameter {name!r} is served here as {served}, in that name's units")
+def _renamed(name: str, served: ParamSpec) -> ParamError:
+    unit = f" (in {served.units})" if served.units else ""
+    return ParamError(f"parameter {name!r} is not served under that name here: set {served.name}{unit}")

@@ -122,7 +122,7 @@ def test_arducopter_names_are_not_served_on_px4_and_say_so():
     names = set(view.names())
     assert not names & HIDDEN_ON_PX4
     assert {"VFC_GAINS", "SIM_GPS_DISABLE", "RTL_RETURN_ALT", "EKF2_HGT_REF", "CAL_GYRO0_ID"} <= names
-    with pytest.raises(ParamError, match=r"WPNAV_SPEED.*served here as MPC_XY_CRUISE"):
+    with pytest.raises(ParamError, match=r"WPNAV_SPEED.*set MPC_XY_CRUISE \(in m/s\)"):
         view.get("WPNAV_SPEED")
     with pytest.raises(ParamError, match=r"FENCE_RADIUS.*has no name in this flavour"):
         view.set("FENCE_RADIUS", 100.0)
