@@ -3,6 +3,7 @@
 
     python3 dev.py run [vfc run options]   # make .venv, install vfc, start a vehicle
     python3 dev.py test [pytest options]   # make .venv, install vfc[test], run the test suite (2 workers)
+    python3 dev.py lint                    # make .venv, install vfc[test], run ruff check . and mypy
     python3 dev.py vfc ARGS...             # any other vfc command inside the venv
 
 The virtual environment lives in ``.venv`` next to this file. It is (re)installed only when
@@ -63,14 +64,32 @@ def _parallel(args: list[str]) -> list[str]:
     return [] if chosen else ["-n", "2", "--dist", "loadfile"]
 
 
+def _lint() -> int:
+    """ruff over the whole tree, then mypy over the packages its config names (pyproject.toml [tool.mypy]);
+    both run, and the exit code is non-zero when either found something."""
+    failed = []
+    for name, cmd in (("ruff", ["-m", "ruff", "check", "."]), ("mypy", ["-m", "mypy"])):
+        if subprocess.call([str(BIN / "python"), *cmd], cwd=ROOT) != 0:
+            failed.append(name)
+    if failed:
+        print(f"dev.py lint: {' and '.join(failed)} failed", file=sys.stderr)
+    return 1 if failed else 0
+
+
 def main(argv: list[str]) -> int:
-    if not argv or argv[0] not in ("run", "test", "vfc"):
+    if not argv or argv[0] not in ("run", "test", "lint", "vfc"):
         print(__doc__, file=sys.stderr)
         return 2
     command, rest = argv[0], argv[1:]
     if command == "test":
         _ensure_venv("[test]")
         return subprocess.call([str(BIN / "python"), "-m", "pytest", *_parallel(rest), *rest], cwd=ROOT)
+    if command == "lint":
+        if rest:
+            print(f"dev.py lint takes no arguments, got {' '.join(rest)}", file=sys.stderr)
+            return 2
+        _ensure_venv("[test]")
+        return _lint()
     _ensure_venv("", also_ok="[test]")
     args = ["run", *rest] if command == "run" else rest
     return subprocess.call([str(BIN / "vfc"), *args])
