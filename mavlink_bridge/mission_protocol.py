@@ -68,7 +68,7 @@ import logging
 import math
 from collections.abc import Callable, Hashable
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import Any, Protocol, cast
 
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
@@ -76,6 +76,43 @@ log = logging.getLogger(__name__)
 
 Peer = Hashable
 """The caller's handle for where a message came from and where a reply goes (opaque here)."""
+
+Src = tuple[int, int]
+"""A sender's MAVLink address (system id, component id): replies go to it."""
+
+ItemMessage = mav.MAVLink_mission_item_int_message | mav.MAVLink_mission_item_message
+"""A mission item on the wire: MISSION_ITEM_INT, or the legacy MISSION_ITEM (float x/y)."""
+
+RequestMessage = mav.MAVLink_mission_request_int_message | mav.MAVLink_mission_request_message
+"""A request for one item: MISSION_REQUEST_INT, or the legacy MISSION_REQUEST."""
+
+PartialListMessage = mav.MAVLink_mission_write_partial_list_message | mav.MAVLink_mission_request_partial_list_message
+"""MISSION_WRITE_PARTIAL_LIST or MISSION_REQUEST_PARTIAL_LIST (both refused)."""
+
+
+class _Addressed(Protocol):
+    """What every message the engine handles has: a target and a sender (pymavlink messages match it)."""
+
+    @property
+    def target_system(self) -> int: ...
+    @property
+    def target_component(self) -> int: ...
+    def get_type(self) -> str: ...
+    def get_srcSystem(self) -> int: ...
+    def get_srcComponent(self) -> int: ...
+
+
+class _OfType(_Addressed, Protocol):
+    """A handled message that names its mission type."""
+
+    @property
+    def mission_type(self) -> int: ...
+
+
+_Handler = Callable[[Any, Peer, Src, float], None]
+"""A handler of one message type. Its message is ``Any`` here because the table pairs each message name
+with the handler of that message's class (``get_type()`` names the class), which mypy cannot follow; each
+handler's own signature names its class."""
 
 MISSION_TYPES = frozenset({mav.MAV_MISSION_TYPE_MISSION, mav.MAV_MISSION_TYPE_FENCE,
                            mav.MAV_MISSION_TYPE_RALLY})
@@ -194,7 +231,7 @@ def _int32(value: float, scale: float, name: str, result: int, seq: int) -> int:
     return round(scaled)
 
 
-def wire_item(msg: object) -> WireItem:
+def wire_item(msg: ItemMessage) -> WireItem:
     """The :class:`WireItem` of a parsed MISSION_ITEM_INT, or of a legacy MISSION_ITEM (x/y scaled by
     :func:`xy_scale`; raises :class:`ItemConversionError` when x or y does not fit an int32)."""
     if msg.get_type() == "MISSION_ITEM":
@@ -202,7 +239,7 @@ def wire_item(msg: object) -> WireItem:
         x = _int32(msg.x, scale, "x", mav.MAV_MISSION_INVALID_PARAM5_X, msg.seq)
         y = _int32(msg.y, scale, "y", mav.MAV_MISSION_INVALID_PARAM6_Y, msg.seq)
     else:
-        x, y = msg.x, msg.y
+        x, y = int(msg.x), int(msg.y)  # MISSION_ITEM_INT's int32 fields: already integers
     return WireItem(seq=msg.seq, frame=msg.frame, command=msg.command, current=msg.current,
                     autocontinue=msg.autocontinue, param1=msg.param1, param2=msg.param2, param3=msg.param3,
                     param4=msg.param4, x=x, y=y, z=msg.z, mission_type=msg.mission_type)
@@ -210,7 +247,7 @@ def wire_item(msg: object) -> WireItem:
 
 def item_message(item: WireItem, *, legacy: bool, target_system: int, target_component: int,
                  seq: int | None = None, current: int | None = None,
-                 mission_type: int | None = None) -> object:
+                 mission_type: int | None = None) -> ItemMessage:
     """MISSION_ITEM_INT (or, ``legacy``, MISSION_ITEM with x/y divided by :func:`xy_scale`) carrying
     ``item``; ``seq``, ``current`` and ``mission_type`` override the item's own fields when given."""
     seq = item.seq if seq is None else seq
@@ -278,7 +315,7 @@ class MissionServer:
         max_items: the most items one list may hold (MISSION_COUNT above it -> MAV_MISSION_NO_SPACE).
     """
 
-    def __init__(self, store: MissionStore, send: Callable[[object, Peer], None],
+    def __init__(self, store: MissionStore, send: Callable[[mav.MAVLink_message, Peer], None],
                  clock: Callable[[], float], *, target_system: int, target_component: int = 1,
                  timeout: float = 1.5, retries: int = 5, max_items: int = 700) -> None:
         for name, value, lo, hi in (("target_system", target_system, 1, 255),
@@ -302,7 +339,7 @@ class MissionServer:
         self._downloads: dict[tuple[Peer, int], _Download] = {}
         self._legacy_peers: set[Peer] = set()  # peers that last uploaded with MISSION_ITEM
         # message type -> (handler, whether its mission_type must be one of MISSION_TYPES)
-        self._handlers: dict[str, tuple[Callable[[object, Peer, tuple[int, int], float], None], bool]] = {
+        self._handlers: dict[str, tuple[_Handler, bool]] = {
             "MISSION_COUNT": (self._on_count, True),
             "MISSION_ITEM_INT": (self._on_item, True),
             "MISSION_ITEM": (self._on_item, True),
@@ -317,19 +354,20 @@ class MissionServer:
         }
 
     # --- the caller's interface ------------------------------------------------------------------------
-    def handle(self, msg: object, peer: Peer) -> bool:
+    def handle(self, msg: mav.MAVLink_message, peer: Peer) -> bool:
         """Process one parsed message from ``peer``. True when it was a mission-protocol message addressed
         to this vehicle (its target system is ours or 0, its target component ours or 0) and was handled;
         False for anything else, which is left to the caller."""
         entry = self._handlers.get(msg.get_type())
         if entry is None:
             return False
-        if msg.target_system not in (0, self._sysid) or msg.target_component not in (0, self._compid):
-            return False
         handler, typed = entry
-        src = msg.get_srcSystem(), msg.get_srcComponent()  # the sender's address: replies go to it
-        if typed and msg.mission_type not in MISSION_TYPES:
-            self._unsupported(msg, peer, src)
+        addressed = cast(_Addressed, msg)  # every message type in the table has a target
+        if addressed.target_system not in (0, self._sysid) or addressed.target_component not in (0, self._compid):
+            return False
+        src = addressed.get_srcSystem(), addressed.get_srcComponent()  # the sender's address: replies go to it
+        if typed and cast(_OfType, msg).mission_type not in MISSION_TYPES:
+            self._unsupported(cast(_OfType, msg), peer, src)
         else:
             handler(msg, peer, src, self._clock())
         return True
@@ -363,7 +401,7 @@ class MissionServer:
         return mission_type in self._uploads
 
     # --- upload ----------------------------------------------------------------------------------------
-    def _on_count(self, msg: object, peer: Peer, src: tuple[int, int], now: float) -> None:
+    def _on_count(self, msg: mav.MAVLink_mission_count_message, peer: Peer, src: Src, now: float) -> None:
         mission_type = msg.mission_type
         up = self._uploads.get(mission_type)
         if up is not None:
@@ -388,7 +426,7 @@ class MissionServer:
         self._uploads[mission_type] = up
         self._request(up, now)
 
-    def _on_item(self, msg: object, peer: Peer, src: tuple[int, int], now: float) -> None:
+    def _on_item(self, msg: ItemMessage, peer: Peer, src: Src, now: float) -> None:
         mission_type = msg.mission_type
         up = self._uploads.get(mission_type)
         if up is None:
@@ -437,7 +475,7 @@ class MissionServer:
         up.sent_at = now
 
     # --- download --------------------------------------------------------------------------------------
-    def _on_request_list(self, msg: object, peer: Peer, src: tuple[int, int], now: float) -> None:
+    def _on_request_list(self, msg: mav.MAVLink_mission_request_list_message, peer: Peer, src: Src, now: float) -> None:
         mission_type = msg.mission_type
         if self._denied_while_uploading(mission_type, peer, src):
             return
@@ -445,7 +483,7 @@ class MissionServer:
         self._downloads[(peer, mission_type)] = _Download(items, now)
         self._send(mav.MAVLink_mission_count_message(*src, len(items), mission_type), peer)
 
-    def _on_request(self, msg: object, peer: Peer, src: tuple[int, int], now: float) -> None:
+    def _on_request(self, msg: RequestMessage, peer: Peer, src: Src, now: float) -> None:
         mission_type = msg.mission_type
         if self._denied_while_uploading(mission_type, peer, src):
             return
@@ -468,7 +506,7 @@ class MissionServer:
                                 seq=msg.seq, current=current, mission_type=mission_type), peer)
 
     # --- the rest --------------------------------------------------------------------------------------
-    def _on_ack(self, msg: object, peer: Peer, src: tuple[int, int], now: float) -> None:
+    def _on_ack(self, msg: mav.MAVLink_mission_ack_message, peer: Peer, src: Src, now: float) -> None:
         up = self._uploads.get(msg.mission_type)
         if up is not None and up.peer == peer:
             if up.legacy and msg.type == mav.MAV_MISSION_UNSUPPORTED:  # MAVSDK's "ask me with _INT"
@@ -482,7 +520,7 @@ class MissionServer:
             return
         self._downloads.pop((peer, msg.mission_type), None)  # the end of a download (or nothing)
 
-    def _on_clear_all(self, msg: object, peer: Peer, src: tuple[int, int], now: float) -> None:
+    def _on_clear_all(self, msg: mav.MAVLink_mission_clear_all_message, peer: Peer, src: Src, now: float) -> None:
         mission_type = msg.mission_type
         if mission_type == mav.MAV_MISSION_TYPE_ALL:
             types = sorted(MISSION_TYPES)
@@ -506,20 +544,20 @@ class MissionServer:
                 outcome = result
         self._ack(peer, *src, outcome, mission_type)
 
-    def _on_set_current(self, msg: object, peer: Peer, src: tuple[int, int], now: float) -> None:
+    def _on_set_current(self, msg: mav.MAVLink_mission_set_current_message, peer: Peer, src: Src, now: float) -> None:
         if not self._store.set_current(msg.seq):
             log.info("MISSION_SET_CURRENT %d from %s refused by the store", msg.seq, peer)
 
-    def _on_partial(self, msg: object, peer: Peer, src: tuple[int, int], now: float) -> None:
+    def _on_partial(self, msg: PartialListMessage, peer: Peer, src: Src, now: float) -> None:
         log.info("%s from %s: partial lists are not supported", msg.get_type(), peer)
         self._ack(peer, *src, mav.MAV_MISSION_UNSUPPORTED, msg.mission_type)
 
     # --- helpers ---------------------------------------------------------------------------------------
-    def _unsupported(self, msg: object, peer: Peer, src: tuple[int, int]) -> None:
+    def _unsupported(self, msg: _OfType, peer: Peer, src: Src) -> None:
         log.info("%s for %s from %s: unsupported", msg.get_type(), type_name(msg.mission_type), peer)
         self._ack(peer, *src, mav.MAV_MISSION_UNSUPPORTED, msg.mission_type)
 
-    def _denied_while_uploading(self, mission_type: int, peer: Peer, src: tuple[int, int]) -> bool:
+    def _denied_while_uploading(self, mission_type: int, peer: Peer, src: Src) -> bool:
         """Downloads wait for an upload of their type to end (ArduPilot): answer DENIED and return True."""
         if mission_type not in self._uploads:
             return False
