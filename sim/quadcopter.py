@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from types import ModuleType
 
 import numpy as np
 
@@ -24,6 +25,7 @@ from sim.airframes import Airframe
 from sim.environment import Environment, WindModel, WindState
 from sim.rotation import euler_from_quat, quat_from_euler
 
+_ckernel: ModuleType | None
 try:  # the compiled kernel is optional (built by setup.py when a C compiler is present)
     from sim import _kernel as _ckernel
 except ImportError:  # pragma: no cover - exercised on machines without a compiler

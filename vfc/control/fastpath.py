@@ -11,10 +11,12 @@ the one implementation. Without the extension ``attitude_law`` returns None and 
 from __future__ import annotations
 
 from collections.abc import Callable
+from types import ModuleType
 
 from vfc.control.allocation import Allocator
 from vfc.control.attitude import AttitudeGains
 
+_c: ModuleType | None
 try:  # the compiled fast path is optional (built by setup.py when a C compiler is present)
     from vfc import _fastpath as _c
 except ImportError:  # pragma: no cover - exercised on machines without a compiler

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from types import ModuleType
 
+_c: ModuleType | None
 try:  # the compiled fast path is optional (built by setup.py when a C compiler is present)
     from vfc import _estimator as _c
 except ImportError:  # pragma: no cover - exercised on machines without a compiler

@@ -1,0 +1,13 @@
+"""Types of the attitude loop's compiled fast path (vfc/_fastpath.c), used through vfc.control.fastpath."""
+
+from collections.abc import Sequence
+
+class AttitudeLaw:
+    """AttitudeLaw(kp, kd, inertia, inverse, lo, hi, thrust_min, thrust_max): copies of the gains, the
+    allocator's 4x4 inverse and its squared rotor-speed and thrust limits."""
+
+    def __init__(self, kp: Sequence[float], kd: Sequence[float], inertia: Sequence[float],
+                 inverse: Sequence[Sequence[float]], lo: float, hi: float, thrust_min: float,
+                 thrust_max: float) -> None: ...
+    def rotor_speeds(self, euler: Sequence[float], rates: Sequence[float], roll: float, pitch: float, yaw: float,
+                     yaw_rate: float, thrust: float, /) -> tuple[float, float, float, float] | None: ...
