@@ -299,8 +299,9 @@ class Fleet:
             raise ValueError(f"rotor index must be 0..3, got {rotor}")
         if not (math.isfinite(factor) and 0.0 <= factor <= 1.0):
             raise ValueError(f"rotor efficiency must be within [0, 1], got {factor}")
+        index = vehicle if isinstance(vehicle, (int, slice)) else np.asarray(vehicle)  # a mask or indices
         try:
-            self._efficiency[rotor, vehicle] = factor
+            self._efficiency[rotor, index] = factor
         except IndexError:
             raise IndexError(f"vehicle {vehicle!r} is out of range for a fleet of {self._n}") from None
         self._update_rotor_constants()

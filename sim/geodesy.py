@@ -24,6 +24,7 @@ Aerospace and Electronic Systems 30(3), 957-961.
 from __future__ import annotations
 
 import math
+import sys
 from dataclasses import dataclass
 
 # WGS-84 defining constants and derived values (NIMA TR8350.2, Table 3.1 and 3.3).
@@ -43,6 +44,14 @@ def geodetic_to_ecef(lat_deg: float, lon_deg: float, alt_m: float) -> tuple[floa
     return (r * math.cos(lon), r * math.sin(lon), (n * (1.0 - WGS84_E2) + alt_m) * slat)
 
 
+if sys.version_info >= (3, 11):
+    _cbrt = math.cbrt
+else:
+    def _cbrt(x: float) -> float:
+        """The real cube root (math.cbrt is new in Python 3.11; the project supports 3.10)."""
+        return math.copysign(abs(x) ** (1.0 / 3.0), x)
+
+
 def ecef_to_geodetic(x: float, y: float, z: float) -> tuple[float, float, float]:
     """WGS-84 (lat_deg, lon_deg, alt_m) of an ECEF point [m]: Heikkinen's closed form (Zhu 1994).
 
@@ -57,7 +66,7 @@ def ecef_to_geodetic(x: float, y: float, z: float) -> tuple[float, float, float]
     f = 54.0 * b2 * z2
     g = p2 + (1.0 - e2) * z2 - e2 * (a2 - b2)
     c = e2 * e2 * f * p2 / (g * g * g)
-    s = math.cbrt(1.0 + c + math.sqrt(c * c + 2.0 * c))
+    s = _cbrt(1.0 + c + math.sqrt(c * c + 2.0 * c))
     k = s + 1.0 + 1.0 / s
     pp = f / (3.0 * k * k * g * g)
     q = math.sqrt(1.0 + 2.0 * e2 * e2 * pp)
