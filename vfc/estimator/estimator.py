@@ -33,7 +33,7 @@ is stale (the failsafe acts on it). A barometer that comes back is re-referenced
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
 from sim.geodesy import Home, LocalTangentPlane
@@ -88,10 +88,15 @@ def estimate_error(est: NavEstimate, truth_pos: Sequence[float], truth_vel: Sequ
         if len(value) != 3:
             raise ValueError(f"{name} must have 3 values, got {len(value)}: {tuple(value)!r}")
     return EstimateError(
-        tuple(e - t for e, t in zip(est.pos, truth_pos)),
-        tuple(e - t for e, t in zip(est.vel, truth_vel)),
-        tuple(wrap_pi(e - t) for e, t in zip(est.euler, truth_euler)),
+        _triple(e - t for e, t in zip(est.pos, truth_pos)),
+        _triple(e - t for e, t in zip(est.vel, truth_vel)),
+        _triple(wrap_pi(e - t) for e, t in zip(est.euler, truth_euler)),
     )
+
+
+def _triple(values: Iterable[float]) -> tuple[float, float, float]:
+    x, y, z = values
+    return x, y, z
 
 
 class Estimator:

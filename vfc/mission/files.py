@@ -115,7 +115,7 @@ def _read_wpl(path: str | os.PathLike[str], text: str) -> Mission:
                                    f"({' '.join(WPL_FIELDS)}), got {len(fields)}")
         seq, current, frame, command = (_wpl_value(path, number, WPL_FIELDS[k], fields[k], int)
                                         for k in range(4))
-        values = [_wpl_value(path, number, WPL_FIELDS[k], fields[k], float) for k in range(4, 11)]
+        p1, p2, p3, p4, x, y, z = (_wpl_value(path, number, WPL_FIELDS[k], fields[k], float) for k in range(4, 11))
         autocontinue = _wpl_value(path, number, "autocontinue", fields[11], int)
         if seq != len(rows):
             raise MissionFileError(path, number, f"field 'seq': {seq}, expected {len(rows)} "
@@ -124,7 +124,7 @@ def _read_wpl(path: str | os.PathLike[str], text: str) -> Mission:
             if value not in (0, 1):
                 raise MissionFileError(path, number, f"field {field!r}: {value} is not 0 or 1")
         try:
-            item = MissionItem(command, frame, *values, autocontinue=bool(autocontinue))
+            item = MissionItem(command, frame, p1, p2, p3, p4, x, y, z, autocontinue=bool(autocontinue))
         except ValueError as exc:
             raise MissionFileError(path, number, str(exc)) from None
         rows.append((number, item))
@@ -169,8 +169,9 @@ def save_wpl(mission: Mission, path: str | os.PathLike[str]) -> None:
 
 
 # --- QGroundControl .plan ---------------------------------------------------------------------------
-_KINDS = {"an integer": int, "a number": (int, float), "true or false": bool, "a list": list,
-          "an object": dict, "a string": str}
+_KINDS: dict[str, type | tuple[type, ...]] = {
+    "an integer": int, "a number": (int, float), "true or false": bool, "a list": list, "an object": dict,
+    "a string": str}
 
 
 class _PlanReader:
@@ -310,9 +311,9 @@ class _PlanReader:
             raw = [*raw, *coord]
         elif len(raw) != 7:
             raise self.fail(where, f"field 'params': {len(raw)} values, expected 7")
-        params = [self.number_or_null(v, where, f"params[{k}]") for k, v in enumerate(raw)]
+        p1, p2, p3, p4, x, y, z = (self.number_or_null(v, where, f"params[{k}]") for k, v in enumerate(raw))
         try:
-            item = MissionItem(command, frame, *params, autocontinue=autocontinue)
+            item = MissionItem(command, frame, p1, p2, p3, p4, x, y, z, autocontinue=autocontinue)
         except ValueError as exc:
             raise self.fail(where, str(exc)) from None
         return item, jump_id

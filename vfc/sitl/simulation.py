@@ -21,7 +21,7 @@ from sim.airframes import STANDARD_GRAVITY
 from sim.battery import Battery, BatteryConfig, HoverEndurance
 from sim.battery import hover_endurance as hover_endurance_of
 from sim.geodesy import Home
-from sim.sensors import GpsFix, SensorConfig, SensorSuite
+from sim.sensors import BaroSample, GpsFix, GpsSample, ImuSample, MagSample, SensorConfig, SensorReadings, SensorSuite
 from vfc import param_specs
 from vfc.control.model import VehicleModel
 from vfc.estimator import Estimator, TruthEstimator
@@ -144,8 +144,12 @@ class Simulation:
         self.failsafe_dt = 1.0 / config.failsafe_rate
         self.observers: list[Callable[[Simulation], None]] = []
         self.estimate = self.truth_estimator.update(None)
-        self.readings = None
-        self.last_gps = self.last_imu = self.last_baro = self.last_mag = None   # latest sample of each sensor
+        self.readings: SensorReadings | None = None
+        # the latest sample of each sensor
+        self.last_gps: GpsSample | None = None
+        self.last_imu: ImuSample | None = None
+        self.last_baro: BaroSample | None = None
+        self.last_mag: MagSample | None = None
         self._sim_param_version = -1
         self._was_armed = False
         self._apply_sim_params()

@@ -9,6 +9,10 @@ import select
 import threading
 import time
 from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from pymavlink.dialects.v20.ardupilotmega import MAVLink, MAVLink_message
 
 
 class MavlinkClient:
@@ -28,13 +32,13 @@ class MavlinkClient:
     def __init__(self, port: int, *, source_system: int = 255, source_component: int = 190,
                  heartbeat: bool = True) -> None:
         os.environ["MAVLINK20"] = "1"
-        from pymavlink import mavutil
+        import pymavlink.mavutil as mavutil  # spelt so: mypy then takes the untyped mavutil as Any
 
         self.port = port
         self.conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=source_system,
                                                source_component=source_component, dialect="ardupilotmega")
         self.mavlink = mavutil.mavlink
-        self.received: list[tuple[float, object]] = []
+        self.received: list[tuple[float, MAVLink_message]] = []
         self._heartbeat = heartbeat
         self._lock = threading.Lock()
         self._send_lock = threading.Lock()
@@ -61,20 +65,21 @@ class MavlinkClient:
                     with self._lock:
                         self.received.append((time.monotonic(), msg))
 
-    def send(self, build: Callable[[object], None]) -> None:
+    def send(self, build: Callable[[MAVLink], None]) -> None:
         """Send with ``build(mav)`` (e.g. ``lambda mav: mav.command_long_send(...)``), one sender at a time.
         Nothing goes out before the vehicle has been heard (a udpin socket knows no address until then)."""
         with self._send_lock:
             build(self.conn.mav)
 
-    def messages(self, kind: str | None = None, sysid: int | None = None, since: float = 0.0) -> list:
+    def messages(self, kind: str | None = None, sysid: int | None = None, since: float = 0.0) -> list[Any]:
         """Messages received at or after wall time ``since``, of type ``kind`` from system ``sysid``
-        (``None``: any)."""
+        (``None``: any). Each is pymavlink's class for its type (Any: which one ``kind`` names, and so its
+        fields, is known only at run time)."""
         with self._lock:
             return [m for t, m in self.received if t >= since and (kind is None or m.get_type() == kind)
                     and (sysid is None or m.get_srcSystem() == sysid)]
 
-    def last(self, kind: str, sysid: int | None = None):
+    def last(self, kind: str, sysid: int | None = None) -> Any:
         """The latest message of type ``kind`` (from ``sysid``), or None."""
         with self._lock:
             for _, m in reversed(self.received):
@@ -102,12 +107,13 @@ class MavlinkClient:
         return None if m is None else bool(m.base_mode & self.mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
 
     def command_long(self, target_system: int, command: int, *params: float, timeout: float = 3.0,
-                     target_component: int = 1):
+                     target_component: int = 1) -> Any:
         """Send COMMAND_LONG (params padded to seven with zeros) and return the COMMAND_ACK for it from
         ``target_system``, or None when none comes within ``timeout`` s of wall time."""
         p = (list(params) + [0.0] * 7)[:7]
         sent = time.monotonic()
-        self.send(lambda mav: mav.command_long_send(target_system, target_component, command, 0, *p))
+        self.send(lambda mav: mav.command_long_send(target_system, target_component, command, 0,
+                                                    p[0], p[1], p[2], p[3], p[4], p[5], p[6]))
         deadline = sent + timeout
         while time.monotonic() < deadline:
             for ack in self.messages("COMMAND_ACK", target_system, sent):

@@ -5,14 +5,30 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
+
+def _gps() -> dict[str, float]:
+    return {"SIM_GPS_DISABLE": 1}
+
+
+def _baro() -> dict[str, float]:
+    return {"SIM_BARO_DISABLE": 1}
+
+
+def _motor(motor: int = 0, thrust: float = 0.0) -> dict[str, float]:
+    return {"SIM_ENGINE_FAIL": motor, "SIM_ENGINE_MUL": thrust}
+
+
+def _wind(speed: float = 8.0, direction: float = 0.0, gust: float = 0.0) -> dict[str, float]:
+    return {"SIM_WIND_SPD": speed, "SIM_WIND_DIR": direction, "SIM_WIND_TURB": gust}
+
+
+def _battery(resistance: float = 0.5) -> dict[str, float]:
+    return {"SIM_BATT_RES": resistance}
+
+
 # fault -> (settings -> SIM_* parameter values that inject it); clearing sets the parameters' defaults.
 VEHICLE_FAULTS: dict[str, Callable[..., dict[str, float]]] = {
-    "gps": lambda: {"SIM_GPS_DISABLE": 1},
-    "baro": lambda: {"SIM_BARO_DISABLE": 1},
-    "motor": lambda motor=0, thrust=0.0: {"SIM_ENGINE_FAIL": motor, "SIM_ENGINE_MUL": thrust},
-    "wind": lambda speed=8.0, direction=0.0, gust=0.0: {"SIM_WIND_SPD": speed, "SIM_WIND_DIR": direction,
-                                                        "SIM_WIND_TURB": gust},
-    "battery": lambda resistance=0.5: {"SIM_BATT_RES": resistance},
+    "gps": _gps, "baro": _baro, "motor": _motor, "wind": _wind, "battery": _battery,
 }
 CLEARED: dict[str, dict[str, float]] = {
     "gps": {"SIM_GPS_DISABLE": 0},

@@ -101,7 +101,7 @@ class ImpairmentProxy:
         self._stop = threading.Event()
         counters = ("received", "dropped", "duplicated", "reordered", "sent", "overflow")
         self.stats = {d: dict.fromkeys(counters, 0) for d in DIRECTIONS}
-        self._record = {d: deque(maxlen=record) for d in DIRECTIONS}
+        self._record: dict[str, deque[tuple[float, bytes]]] = {d: deque(maxlen=record) for d in DIRECTIONS}
         self._thread = threading.Thread(target=self._run, name=f"impairment-proxy-{self.port}", daemon=True)
         self._thread.start()
 
@@ -182,6 +182,7 @@ class ImpairmentProxy:
     def _release(self, now: float) -> None:
         while self._queue and self._queue[0][0] <= now:
             _, _, direction, data = heapq.heappop(self._queue)
+            target: tuple[str, int] | None
             if direction == "down":
                 target, sock = self.client_address, self._client_sock
             else:

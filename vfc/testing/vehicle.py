@@ -375,10 +375,13 @@ class TestVehicle:
         """The true state now (see ``Truth``)."""
         def read(sim) -> Truth:
             q = sim.quad
-            pos = tuple(float(v) for v in q.position)
+            x, y, z = (float(v) for v in q.position)
+            ve, vn, vu = (float(v) for v in q.velocity)
+            roll, pitch, yaw = (float(v) for v in q.euler)
+            pos = (x, y, z)
             lat, lon, alt = sim.fc.global_from_local(pos)
-            return Truth(time=sim.time, position=pos, velocity=tuple(float(v) for v in q.velocity),
-                         attitude=tuple(float(v) for v in q.euler), lat=lat, lon=lon, alt=alt,
+            return Truth(time=sim.time, position=pos, velocity=(ve, vn, vu),
+                         attitude=(roll, pitch, yaw), lat=lat, lon=lon, alt=alt,
                          relative_alt=pos[2] - sim.fc.home_local[2], armed=sim.fc.armed,
                          mode=sim.fc.mode.value, on_ground=q.on_ground, crashed=q.crashed)
         return self.call(read)
