@@ -25,6 +25,9 @@ from mcap.writer import Writer
 
 _HEAD = struct.Struct("<BQHIQQ")   # opcode, record length, channel id, sequence, log time, publish time
 _HEAD_FIELDS = 2 + 4 + 8 + 8
+# mcap's Writer's private fields, by their mangled names (read with getattr: mypy does not mangle names)
+_CHUNK_BUILDER, _STATISTICS, _CHUNK_SIZE, _FINALIZE_CHUNK = (
+    "_Writer__chunk_builder", "_Writer__statistics", "_Writer__chunk_size", "_Writer__finalize_chunk")
 
 
 class _Serialised:
@@ -82,8 +85,8 @@ class FastWriter(Writer):
 
     def _internals(self):
         try:
-            builder = self._Writer__chunk_builder
-            return builder, builder.record_writer._buffer, self._Writer__statistics, self._Writer__chunk_size
+            builder = getattr(self, _CHUNK_BUILDER)
+            return builder, builder.record_writer._buffer, getattr(self, _STATISTICS), getattr(self, _CHUNK_SIZE)
         except AttributeError:
             return None
 
@@ -112,5 +115,5 @@ class FastWriter(Writer):
         buf.write(_HEAD.pack(Opcode.MESSAGE, _HEAD_FIELDS + len(data), channel_id, sequence, log_time, publish_time))
         buf.write(data)
         if offset + 9 + _HEAD_FIELDS + len(data) > chunk_size:
-            self._Writer__finalize_chunk()
+            getattr(self, _FINALIZE_CHUNK)()
         return None

@@ -240,6 +240,7 @@ class FtpServer:
         if last is not None and last[0] == req.session and last[1] == req.seq and req.opcode != Op.BURST_READ_FILE:
             return Response(replies=list(last[2]))     # a repeat: the reply was lost
         response = Response()
+        reply: bytes | None
         try:
             if req.size > DATA_LEN:
                 raise _RefusedError(Err.INVALID_DATA_SIZE)
