@@ -18,6 +18,7 @@ from __future__ import annotations
 import json
 import struct
 from dataclasses import dataclass
+from typing import TypedDict
 
 from logs.foxglove_schemas import SCHEMAS as FOXGLOVE_SCHEMAS
 from vfc.types import LandedState, Mode
@@ -109,7 +110,26 @@ def pack_mavlink_frame(name: str, msgid: int, sysid: int, compid: int, link: int
                      struct.pack("<I", len(p)), p, struct.pack("<dI", wall_time, len(data)), data))
 
 
-def unpack_mavlink_frame(buf: bytes) -> dict[str, object]:
+class MavlinkFrame(TypedDict):
+    """The fields of a ``vfc_msgs/MavlinkFrame``."""
+
+    name: str
+    msgid: int
+    sysid: int
+    compid: int
+    link: int
+    peer: str
+    wall_time: float
+    data: bytes
+
+
+class LoggedFrame(MavlinkFrame):
+    """A ``MavlinkFrame`` as ``FlightLog.mavlink`` returns it, with ``t``: its simulated time [s]."""
+
+    t: float
+
+
+def unpack_mavlink_frame(buf: bytes) -> MavlinkFrame:
     """The fields of a ``vfc_msgs/MavlinkFrame``."""
     (n,) = struct.unpack_from("<I", buf, 0)
     o = 4 + n

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import csv
 import os
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
@@ -65,6 +66,10 @@ def _write_csv(path: Path, header: tuple[str, ...], rows) -> Path:
     return path
 
 
+def _columns(record: Mapping[str, object], names: tuple[str, ...]) -> list[object]:
+    return [record[name] for name in names]
+
+
 def export_csv(flight: FlightLog, out: str | os.PathLike[str]) -> list[Path]:
     """Write the CSV files (see the module docstring) into directory ``out``; return their paths."""
     d = _out_dir(out)
@@ -77,7 +82,7 @@ def export_csv(flight: FlightLog, out: str | os.PathLike[str]) -> list[Path]:
               for e, log in zip(flight.vehicle_events, flight.events)]
     written.append(_write_csv(d / "events.csv", EVENT_COLUMNS, events))
     for direction in ("in", "out"):
-        frames = [[f[c] for c in MAVLINK_COLUMNS[:-1]] + [f["data"].hex()] for f in flight.mavlink(direction)]
+        frames = [[*_columns(f, MAVLINK_COLUMNS[:-1]), f["data"].hex()] for f in flight.mavlink(direction)]
         written.append(_write_csv(d / f"mavlink_{direction}.csv", MAVLINK_COLUMNS, frames))
     written.append(_write_csv(d / "params.csv", ("t", "name", "old", "new"), flight.param_changes()))
     for name, data in flight.attachments:
@@ -100,7 +105,7 @@ def export_npz(flight: FlightLog, out: str | os.PathLike[str]) -> Path:
     arrays = {f"{stem(topic)}.{name}": np.ascontiguousarray(values)
               for topic, table in numeric_tables(flight).items() for name, values in table.items()}
     try:
-        np.savez_compressed(path, **arrays)
+        np.savez_compressed(path, allow_pickle=False, **arrays)
     except OSError as err:
         raise LogError(f"{path}: cannot write: {err.strerror or err}") from None
     return path

@@ -168,7 +168,7 @@ def summarize(flight: FlightLog) -> LogInfo:
     rate = float(run.get("log_rate_hz", 50.0) or 50.0)
     modes = [ch.MODES[int(m)] for m in ss["mode"]]
     landed = [ch.LANDED_STATES[int(x)] for x in ss["landed_state"]]
-    failsafes = []
+    failsafes: list[tuple[str, float]] = []
     bits = ss["failsafes"].astype(np.int64)
     for name, bit in ch.FAILSAFE_BITS.items():
         failsafes.extend((name, float(x)) for x in rising_edges(ts, bits & bit))

@@ -21,6 +21,7 @@ import struct
 from collections import defaultdict
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from mcap.exceptions import McapError
@@ -56,9 +57,9 @@ class FlightLog:
     _fields: dict[str, tuple[str, ...]] = field(default_factory=dict, repr=False)
 
     @property
-    def run(self) -> dict[str, object]:
+    def run(self) -> dict[str, Any]:
         """The run's configuration (metadata ``run``, JSON values decoded where they are JSON)."""
-        out: dict[str, object] = {}
+        out: dict[str, Any] = {}
         for k, v in self.metadata.get("run", {}).items():
             try:
                 out[k] = json.loads(v)
@@ -102,7 +103,7 @@ class FlightLog:
         return {name: data[:, i] for i, name in enumerate(names)}
 
     @property
-    def events(self) -> list[dict[str, object]]:
+    def events(self) -> list[dict[str, Any]]:
         """Every event (``/events``, foxglove.Log) as a dict with ``t`` in simulated seconds."""
         out = []
         base = self.time_base_ns
@@ -112,22 +113,18 @@ class FlightLog:
             out.append(ev)
         return out
 
-    def mavlink(self, direction: str = "out") -> list[dict[str, object]]:
+    def mavlink(self, direction: str = "out") -> list[ch.LoggedFrame]:
         """Every MAVLink frame sent (``"out"``) or received (``"in"``), with ``t`` in simulated seconds."""
         topic = "/mavlink/in" if direction == "in" else "/mavlink/out"
         base = self.time_base_ns
-        out = []
-        for ns, raw in zip(self._times.get(topic, []), self._payloads.get(topic, [])):
-            frame = ch.unpack_mavlink_frame(raw)
-            frame["t"] = (ns - base) / 1e9
-            out.append(frame)
-        return out
+        return [ch.LoggedFrame(**ch.unpack_mavlink_frame(raw), t=(ns - base) / 1e9)
+                for ns, raw in zip(self._times.get(topic, []), self._payloads.get(topic, []))]
 
     def param_changes(self) -> list[tuple[float, str, float, float]]:
         """(t, name, old, new) of every parameter change during the run."""
         return [ch.unpack_param_change(raw) for raw in self._payloads.get(ch.PARAM_TOPIC, [])]
 
-    def missions(self) -> list[dict[str, object]]:
+    def missions(self) -> list[dict[str, Any]]:
         """The missions as uploaded (``/mission``: t, items, home); a null parameter (one the file left
         empty) reads back as NaN, as the mission held it. Older logs wrote a bare NaN, read the same."""
         out = []
@@ -138,7 +135,7 @@ class FlightLog:
         return out
 
     @property
-    def vehicle_events(self) -> list[dict[str, object]]:
+    def vehicle_events(self) -> list[dict[str, Any]]:
         """Every event with its kind and mission item (``/vehicle/events``, vfc.Event: t, severity, kind,
         item (or None), mission_current, text). For a log from before that channel, built from ``/events``,
         whose ``name`` then held the kind and ``line`` the item."""
