@@ -41,9 +41,12 @@ class Target(Protocol):
     """Where to send: ``kind`` "udpout" (send to host:port) or "udpin" (bind host:port, send to whoever is
     heard there); ``mavlink_bridge.links.LinkSpec`` is one."""
 
-    kind: str
-    host: str
-    port: int
+    @property
+    def kind(self) -> str: ...
+    @property
+    def host(self) -> str: ...
+    @property
+    def port(self) -> int: ...
 
 
 @dataclass(frozen=True, slots=True)

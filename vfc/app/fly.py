@@ -17,7 +17,7 @@ from vfc.mission import Mission, MissionFileError, MissionRejected, load_mission
 from vfc.mission.items import Cmd
 from vfc.sitl import Simulation
 from vfc.tracking import TRACKING_ERROR_OF, TRACKING_RATE_HZ, cross_track_error, max_tracking_error
-from vfc.types import Mode
+from vfc.types import LandedState, Mode
 
 log = logging.getLogger("vfc")
 
@@ -221,7 +221,7 @@ def fly_loaded(sim: Simulation, mission: Mission, opts: RunOptions, progress, ti
             raise RuntimeError(f"cannot start the mission: {r.reason}")
     pacer.restart(sim.time)
     distance = 0.0
-    tracking: list[tuple[Mode, object, float]] = []   # vfc.tracking's samples, at its rate
+    tracking: list[tuple[Mode, LandedState, float]] = []   # vfc.tracking's samples, at its rate
     takeoff_time: float | None = None
     touchdown_time: float | None = None
     last = sim.quad.position

@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import logging
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 
 from sim.environment import WindModel
 from sim.geodesy import Home
 from vfc.mission.geo import heading_from_compass_deg
-from vfc.params import ParamRegistry, apply_parm
+from vfc.params import ParamRegistry, ParamSpec, apply_parm
 from vfc.sitl import SimConfig, Simulation, parameter_specs
 from vfc.sitl.faults import FaultSchedule, parse_fault
 
@@ -45,7 +46,7 @@ class RunOptions:
 
 def build_simulation(opts: RunOptions, home_override: tuple[float, float, float] | None = None) -> Simulation:
     """A Simulation configured from the options (parameter file applied, all or nothing)."""
-    specs = parameter_specs()
+    specs: Sequence[ParamSpec] = parameter_specs()
     default_home: tuple[float, ...] = DEFAULT_HOME
     if opts.flavour != "ardupilot":   # that flavour's settings and its SITL's home (mavlink_bridge.dialect)
         from mavlink_bridge.dialect import dialect_named

@@ -6,6 +6,7 @@ import logging
 import sys
 from collections.abc import Callable
 from pathlib import Path
+from typing import Protocol
 
 from vfc.app.options import RunOptions, run_record
 from vfc.sitl import Simulation
@@ -38,7 +39,14 @@ def start_log(sim: Simulation, opts: RunOptions, sysid: int, bridge=None):
     return logger
 
 
-def served_logs(opts: RunOptions, current: Callable[[], object]):
+class _OpenLog(Protocol):
+    """What ``served_logs`` needs of the log being written: where it is."""
+
+    @property
+    def path(self) -> Path: ...
+
+
+def served_logs(opts: RunOptions, current: Callable[[], _OpenLog | None]):
     """The log directory MAVLink FTP and the log protocol serve (``mavlink_bridge.logfiles``): the run's
     --log-dir (default vfc-logs/), read-only unless --allow-log-erase, never the log ``current()`` writes;
     each finished log's attachments (its missions) read by ``logs.attachments``."""

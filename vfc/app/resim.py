@@ -249,7 +249,9 @@ class ReplayLink:
         addr = (host, int(port)) if port.isdigit() else (text, 0)
         peer = self.peers.get(addr)
         if peer is None:
-            peer = self.peers[addr] = Peer(self, addr)
+            # ReplayLink is a link by duck typing; mavlink_bridge.links types Peer.link as UdpLink (a Link
+            # protocol there would type both)
+            peer = self.peers[addr] = Peer(self, addr)  # type: ignore[arg-type]
         return peer
 
     def receive(self, now: float) -> list[tuple[Peer, bytes]]:
@@ -322,7 +324,7 @@ def _resim_run(flight: FlightLog, sim: Simulation, opts: RunOptions, check: Stat
                 link = links.get(f["link"])
                 if link is None:
                     link = links[f["link"]] = ReplayLink(f["link"])
-                    bridge.links.append(link)
+                    bridge.links.append(link)  # type: ignore[arg-type]  # a UdpLink by duck typing (see peer)
                 clock.held = f["wall_time"]
                 bridge.inject(link.peer(f["peer"]), f["data"], f["wall_time"])
                 clock.held = None
@@ -382,7 +384,7 @@ def resimulate(flight: FlightLog, progress: Callable[[float, float], None] | Non
     check = StateCheck(flight, sim, progress, stop_when_done=headless)
     notes = _version_notes(flight, sim)
     frames = decisions = 0
-    if headless:
+    if mission is not None:   # headless
         _resim_fly(sim, opts, mission, check)
     else:
         frames, decisions, run_notes = _resim_run(flight, sim, opts, check)

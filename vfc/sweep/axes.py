@@ -200,10 +200,10 @@ class Axes:
         winds = self._wind_values(rng)
         params = {name: self._expand(items, rng, f"--param {name}") for name, items in self.params.items()}
         runs: dict[str, Run] = {}
-        for airframe, fault, wind, seed, *values in itertools.product(
-                self.airframes, self.faults, winds, seeds, *params.values()):
-            run = Run.make(seed, airframe, wind, fault, dict(zip(params, values)))
-            runs.setdefault(run.key, run)
+        for airframe, fault, wind, seed in itertools.product(self.airframes, self.faults, winds, seeds):
+            for values in itertools.product(*params.values()):   # the same order as one product of all
+                run = Run.make(seed, airframe, wind, fault, dict(zip(params, values)))
+                runs.setdefault(run.key, run)
         return list(runs.values())
 
     # --- sampling ----------------------------------------------------------------------------------------

@@ -136,11 +136,13 @@ def plot_report(rows: list[dict], path: str) -> str:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     import numpy as np
+    from matplotlib.projections.polar import PolarAxes
 
     fig = plt.figure(figsize=(15, 5))
-    ax = fig.add_subplot(1, 3, 1, projection="polar")
-    ax.set_theta_zero_location("N")
-    ax.set_theta_direction(-1)   # compass: clockwise from north
+    polar = fig.add_subplot(1, 3, 1, projection="polar")
+    assert isinstance(polar, PolarAxes)
+    polar.set_theta_zero_location("N")
+    polar.set_theta_direction(-1)   # compass: clockwise from north
     cells: dict = defaultdict(list)
     for r in rows:
         if r.get("wind_speed") is not None:
@@ -150,18 +152,18 @@ def plot_report(rows: list[dict], path: str) -> str:
         theta = np.radians([k[0] for k in keys])
         radius = [k[1] for k in keys]
         rate = [float(np.mean(cells[k])) for k in keys]
-        dots = ax.scatter(theta, radius, c=rate, cmap="RdYlGn", vmin=0, vmax=1, s=140, edgecolors="k")
-        ax.set_rmax(max(radius) * 1.12 if max(radius) > 0 else 1.0)
-        fig.colorbar(dots, ax=ax, pad=0.12, label="completion rate")
-        ax.set_title("completion by wind\n(direction it blows from; radius = speed m/s)", fontsize=10, pad=14)
+        dots = polar.scatter(theta, radius, c=rate, cmap="RdYlGn", vmin=0, vmax=1, s=140, edgecolors="k")
+        polar.set_rmax(max(radius) * 1.12 if max(radius) > 0 else 1.0)
+        fig.colorbar(dots, ax=polar, pad=0.12, label="completion rate")
+        polar.set_title("completion by wind\n(direction it blows from; radius = speed m/s)", fontsize=10, pad=14)
     else:
-        ax.set_title("no wind axis", fontsize=10)
+        polar.set_title("no wind axis", fontsize=10)
     ax = fig.add_subplot(1, 3, 2)
     landed = [(r["landing_error_m"], not failed(r)) for r in rows if r.get("landing_error_m") is not None]
     if landed:   # log-spaced bins: a landing a few decimetres off and one hundreds of metres off on one axis
         lo = max(min(e for e, _ in landed), 1e-3)
         bins = np.logspace(np.log10(lo), np.log10(max(max(e for e, _ in landed), lo * 10)), 30)
-        ax.hist([[e for e, ok in landed if ok], [e for e, ok in landed if not ok]], bins=bins, stacked=True,
+        ax.hist([[e for e, ok in landed if ok], [e for e, ok in landed if not ok]], bins=bins.tolist(), stacked=True,
                 color=["tab:green", "tab:red"], label=["completed", "not completed"])
         ax.set_xscale("log")
         ax.legend(fontsize=8)
@@ -174,7 +176,8 @@ def plot_report(rows: list[dict], path: str) -> str:
     for ok, colour, label in ((True, "tab:green", "completed"), (False, "tab:red", "not completed")):
         pts = [(w, e) for w, e, c in margin if c == ok]
         if pts:
-            ax.scatter(*zip(*pts), color=colour, label=label, s=18)
+            winds, energies = zip(*pts)
+            ax.scatter(winds, energies, color=colour, label=label, s=18)
     ax.set_xlabel("wind speed [m/s]")
     ax.set_ylabel("energy remaining [Wh]")
     ax.set_title("energy margin at the end of the flight", fontsize=10)

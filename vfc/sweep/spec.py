@@ -18,6 +18,7 @@ An axis given on the command line replaces the file's.
 from __future__ import annotations
 
 import os
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -60,14 +61,14 @@ def _load(path: str) -> dict:
         except yaml.YAMLError as err:
             raise SweepFileError(f"{path}: {err}") from None
     else:
-        try:
+        if sys.version_info < (3, 11):   # no tomllib
+            raise SweepFileError(f"{path}: a TOML sweep file needs Python 3.11 (tomllib), or use YAML")
+        else:
             import tomllib
-        except ImportError:   # Python 3.10
-            raise SweepFileError(f"{path}: a TOML sweep file needs Python 3.11 (tomllib), or use YAML") from None
-        try:
-            data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as err:
-            raise SweepFileError(f"{path}: {err}") from None
+            try:
+                data = tomllib.loads(text)
+            except tomllib.TOMLDecodeError as err:
+                raise SweepFileError(f"{path}: {err}") from None
     if not isinstance(data, dict):
         raise SweepFileError(f"{path}: expected a table of axes at the top level")
     unknown = sorted(set(data) - FILE_KEYS)
@@ -122,9 +123,10 @@ def build_axes(t: AxisTexts, airframe_names: list[str] | None = None, param_name
     axes.winds = [parse_wind(w) for w in t.wind]
     if t.airframe:
         names = [n.strip() for text in t.airframe for n in text.split(",") if n.strip()]
-        bad = [n for n in names if airframe_names is not None and n not in airframe_names]
+        bad = [n for n in names if n not in airframe_names] if airframe_names is not None else []
         if bad:
-            raise AxisError(f"--airframe: unknown airframe(s) {', '.join(bad)}; valid: {', '.join(airframe_names)}")
+            valid = ", ".join(airframe_names or ())
+            raise AxisError(f"--airframe: unknown airframe(s) {', '.join(bad)}; valid: {valid}")
         axes.airframes = list(dict.fromkeys(names))
     if t.fault:
         axes.faults = list(dict.fromkeys(v for text in t.fault for v in parse_faults(text)))
