@@ -22,6 +22,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Hashable, Iterator
 from dataclasses import dataclass
+from typing import BinaryIO, cast
 
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
@@ -34,7 +35,7 @@ LOG_DATA_LEN = 90
 class LogReply:
     """What one request asks to send: ``stream`` (messages, paced), ``notice`` (a STATUSTEXT)."""
 
-    stream: Iterator | None = None
+    stream: Iterator[mav.MAVLink_message] | None = None
     notice: str | None = None
 
 
@@ -62,8 +63,8 @@ class LogServer:
         self._transfer += 1
         self._active = None
 
-    def handle(self, msg, client: Hashable) -> LogReply:
-        """Answer one LOG_* message from ``client``."""
+    def handle(self, msg: mav.MAVLink_message, client: Hashable) -> LogReply:
+        """Answer one LOG_* message from ``client`` (``msg.get_type()`` names its class)."""
         if self.armed():
             if self._warned_armed:
                 return LogReply()
@@ -81,9 +82,10 @@ class LogServer:
                 return LogReply()                    # a gap request while sending: dropped, as ArduPilot
             return LogReply(notice="Log download in progress")
         if kind == "LOG_REQUEST_LIST":
-            return LogReply(stream=self._listing(msg, self._begin(client)))
+            return LogReply(stream=self._listing(cast(mav.MAVLink_log_request_list_message, msg),
+                                                 self._begin(client)))
         if kind == "LOG_REQUEST_DATA":
-            return self._data(msg, client)
+            return self._data(cast(mav.MAVLink_log_request_data_message, msg), client)
         return LogReply()
 
     def _begin(self, client: Hashable) -> int:
@@ -98,7 +100,8 @@ class LogServer:
         if self._transfer == token:
             self.end()
 
-    def _listing(self, msg, token: int) -> Iterator:
+    def _listing(self, msg: mav.MAVLink_log_request_list_message, token: int
+                 ) -> Iterator[mav.MAVLink_log_entry_message]:
         logs = self.logs.logs()
         try:
             if not logs:
@@ -113,7 +116,7 @@ class LogServer:
         finally:
             self._finish(token)
 
-    def _data(self, msg, client: Hashable) -> LogReply:
+    def _data(self, msg: mav.MAVLink_log_request_data_message, client: Hashable) -> LogReply:
         logs = self.logs.logs()
         if not 1 <= msg.id <= len(logs):
             self.end()
@@ -125,7 +128,8 @@ class LogServer:
             return LogReply(notice=f"Log {msg.id}: {err.reason}")
         return LogReply(stream=self._send_data(handle, msg.id, msg.ofs, msg.count, self._begin(client)))
 
-    def _send_data(self, handle, log_id: int, offset: int, count: int, token: int) -> Iterator:
+    def _send_data(self, handle: BinaryIO, log_id: int, offset: int, count: int, token: int
+                   ) -> Iterator[mav.MAVLink_log_data_message]:
         try:
             size = handle.seek(0, 2)
             remaining = max(0, min(size - offset, count))

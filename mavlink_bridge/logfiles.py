@@ -113,7 +113,7 @@ class LogDirectory:
                 return log
         raise LogAccessError(name, "no such log", False)
 
-    def open(self, name: str):
+    def open(self, name: str) -> BinaryIO:
         """The served log ``name`` opened for reading (a binary file object, the caller closes it)."""
         self.find(name)
         assert self.root is not None   # find found it in the listing

@@ -68,7 +68,7 @@ import logging
 import math
 from collections.abc import Callable, Hashable
 from dataclasses import dataclass, field
-from typing import Any, Protocol, cast
+from typing import Any, Generic, Protocol, TypeVar, cast
 
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
@@ -76,6 +76,9 @@ log = logging.getLogger(__name__)
 
 Peer = Hashable
 """The caller's handle for where a message came from and where a reply goes (opaque here)."""
+
+P = TypeVar("P", bound=Hashable)
+"""The caller's peer type: :class:`MissionServer` hands its own peers back to ``send``."""
 
 Src = tuple[int, int]
 """A sender's MAVLink address (system id, component id): replies go to it."""
@@ -109,7 +112,7 @@ class _OfType(_Addressed, Protocol):
     def mission_type(self) -> int: ...
 
 
-_Handler = Callable[[Any, Peer, Src, float], None]
+_Handler = Callable[[Any, P, Src, float], None]
 """A handler of one message type. Its message is ``Any`` here because the table pairs each message name
 with the handler of that message's class (``get_type()`` names the class), which mypy cannot follow; each
 handler's own signature names its class."""
@@ -265,10 +268,10 @@ def item_message(item: WireItem, *, legacy: bool, target_system: int, target_com
 
 
 @dataclass(slots=True)
-class _Upload:
+class _Upload(Generic[P]):
     """An upload in progress (mutable protocol state, private to the engine)."""
 
-    peer: Peer
+    peer: P
     sysid: int  # the uploader's MAVLink address: our requests and ACK go to it
     compid: int
     mission_type: int
@@ -281,10 +284,10 @@ class _Upload:
 
 
 @dataclass(frozen=True, slots=True)
-class _Finished:
+class _Finished(Generic[P]):
     """The outcome of a completed upload, kept for a while to answer its uploader's repeats."""
 
-    peer: Peer
+    peer: P
     sysid: int
     compid: int
     count: int
@@ -300,7 +303,7 @@ class _Download:
     heard_at: float
 
 
-class MissionServer:
+class MissionServer(Generic[P]):
     """Vehicle side of the MAVLink mission protocol for missions, geofences and rally points.
 
     Args:
@@ -315,7 +318,7 @@ class MissionServer:
         max_items: the most items one list may hold (MISSION_COUNT above it -> MAV_MISSION_NO_SPACE).
     """
 
-    def __init__(self, store: MissionStore, send: Callable[[mav.MAVLink_message, Peer], None],
+    def __init__(self, store: MissionStore, send: Callable[[mav.MAVLink_message, P], None],
                  clock: Callable[[], float], *, target_system: int, target_component: int = 1,
                  timeout: float = 1.5, retries: int = 5, max_items: int = 700) -> None:
         for name, value, lo, hi in (("target_system", target_system, 1, 255),
@@ -334,12 +337,12 @@ class MissionServer:
         self._retries = retries
         self._max_items = max_items
         self._linger = self._timeout * (retries + 1)  # how long silence may last before state is dropped
-        self._uploads: dict[int, _Upload] = {}  # by mission type
-        self._finished: dict[int, _Finished] = {}  # by mission type
-        self._downloads: dict[tuple[Peer, int], _Download] = {}
-        self._legacy_peers: set[Peer] = set()  # peers that last uploaded with MISSION_ITEM
+        self._uploads: dict[int, _Upload[P]] = {}  # by mission type
+        self._finished: dict[int, _Finished[P]] = {}  # by mission type
+        self._downloads: dict[tuple[P, int], _Download] = {}
+        self._legacy_peers: set[P] = set()  # peers that last uploaded with MISSION_ITEM
         # message type -> (handler, whether its mission_type must be one of MISSION_TYPES)
-        self._handlers: dict[str, tuple[_Handler, bool]] = {
+        self._handlers: dict[str, tuple[_Handler[P], bool]] = {
             "MISSION_COUNT": (self._on_count, True),
             "MISSION_ITEM_INT": (self._on_item, True),
             "MISSION_ITEM": (self._on_item, True),
@@ -354,7 +357,7 @@ class MissionServer:
         }
 
     # --- the caller's interface ------------------------------------------------------------------------
-    def handle(self, msg: mav.MAVLink_message, peer: Peer) -> bool:
+    def handle(self, msg: mav.MAVLink_message, peer: P) -> bool:
         """Process one parsed message from ``peer``. True when it was a mission-protocol message addressed
         to this vehicle (its target system is ours or 0, its target component ours or 0) and was handled;
         False for anything else, which is left to the caller."""
@@ -401,7 +404,7 @@ class MissionServer:
         return mission_type in self._uploads
 
     # --- upload ----------------------------------------------------------------------------------------
-    def _on_count(self, msg: mav.MAVLink_mission_count_message, peer: Peer, src: Src, now: float) -> None:
+    def _on_count(self, msg: mav.MAVLink_mission_count_message, peer: P, src: Src, now: float) -> None:
         mission_type = msg.mission_type
         up = self._uploads.get(mission_type)
         if up is not None:
@@ -426,7 +429,7 @@ class MissionServer:
         self._uploads[mission_type] = up
         self._request(up, now)
 
-    def _on_item(self, msg: ItemMessage, peer: Peer, src: Src, now: float) -> None:
+    def _on_item(self, msg: ItemMessage, peer: P, src: Src, now: float) -> None:
         mission_type = msg.mission_type
         up = self._uploads.get(mission_type)
         if up is None:
@@ -469,13 +472,13 @@ class MissionServer:
         self._finished[mission_type] = _Finished(peer, up.sysid, up.compid, up.count, result, now)
         self._ack(peer, up.sysid, up.compid, result, mission_type)
 
-    def _request(self, up: _Upload, now: float) -> None:
+    def _request(self, up: _Upload[P], now: float) -> None:
         cls = mav.MAVLink_mission_request_message if up.legacy else mav.MAVLink_mission_request_int_message
         self._send(cls(up.sysid, up.compid, len(up.items), up.mission_type), up.peer)
         up.sent_at = now
 
     # --- download --------------------------------------------------------------------------------------
-    def _on_request_list(self, msg: mav.MAVLink_mission_request_list_message, peer: Peer, src: Src, now: float) -> None:
+    def _on_request_list(self, msg: mav.MAVLink_mission_request_list_message, peer: P, src: Src, now: float) -> None:
         mission_type = msg.mission_type
         if self._denied_while_uploading(mission_type, peer, src):
             return
@@ -483,7 +486,7 @@ class MissionServer:
         self._downloads[(peer, mission_type)] = _Download(items, now)
         self._send(mav.MAVLink_mission_count_message(*src, len(items), mission_type), peer)
 
-    def _on_request(self, msg: RequestMessage, peer: Peer, src: Src, now: float) -> None:
+    def _on_request(self, msg: RequestMessage, peer: P, src: Src, now: float) -> None:
         mission_type = msg.mission_type
         if self._denied_while_uploading(mission_type, peer, src):
             return
@@ -506,7 +509,7 @@ class MissionServer:
                                 seq=msg.seq, current=current, mission_type=mission_type), peer)
 
     # --- the rest --------------------------------------------------------------------------------------
-    def _on_ack(self, msg: mav.MAVLink_mission_ack_message, peer: Peer, src: Src, now: float) -> None:
+    def _on_ack(self, msg: mav.MAVLink_mission_ack_message, peer: P, src: Src, now: float) -> None:
         up = self._uploads.get(msg.mission_type)
         if up is not None and up.peer == peer:
             if up.legacy and msg.type == mav.MAV_MISSION_UNSUPPORTED:  # MAVSDK's "ask me with _INT"
@@ -520,7 +523,7 @@ class MissionServer:
             return
         self._downloads.pop((peer, msg.mission_type), None)  # the end of a download (or nothing)
 
-    def _on_clear_all(self, msg: mav.MAVLink_mission_clear_all_message, peer: Peer, src: Src, now: float) -> None:
+    def _on_clear_all(self, msg: mav.MAVLink_mission_clear_all_message, peer: P, src: Src, now: float) -> None:
         mission_type = msg.mission_type
         if mission_type == mav.MAV_MISSION_TYPE_ALL:
             types = sorted(MISSION_TYPES)
@@ -544,27 +547,27 @@ class MissionServer:
                 outcome = result
         self._ack(peer, *src, outcome, mission_type)
 
-    def _on_set_current(self, msg: mav.MAVLink_mission_set_current_message, peer: Peer, src: Src, now: float) -> None:
+    def _on_set_current(self, msg: mav.MAVLink_mission_set_current_message, peer: P, src: Src, now: float) -> None:
         if not self._store.set_current(msg.seq):
             log.info("MISSION_SET_CURRENT %d from %s refused by the store", msg.seq, peer)
 
-    def _on_partial(self, msg: PartialListMessage, peer: Peer, src: Src, now: float) -> None:
+    def _on_partial(self, msg: PartialListMessage, peer: P, src: Src, now: float) -> None:
         log.info("%s from %s: partial lists are not supported", msg.get_type(), peer)
         self._ack(peer, *src, mav.MAV_MISSION_UNSUPPORTED, msg.mission_type)
 
     # --- helpers ---------------------------------------------------------------------------------------
-    def _unsupported(self, msg: _OfType, peer: Peer, src: Src) -> None:
+    def _unsupported(self, msg: _OfType, peer: P, src: Src) -> None:
         log.info("%s for %s from %s: unsupported", msg.get_type(), type_name(msg.mission_type), peer)
         self._ack(peer, *src, mav.MAV_MISSION_UNSUPPORTED, msg.mission_type)
 
-    def _denied_while_uploading(self, mission_type: int, peer: Peer, src: Src) -> bool:
+    def _denied_while_uploading(self, mission_type: int, peer: P, src: Src) -> bool:
         """Downloads wait for an upload of their type to end (ArduPilot): answer DENIED and return True."""
         if mission_type not in self._uploads:
             return False
         self._ack(peer, *src, mav.MAV_MISSION_DENIED, mission_type)
         return True
 
-    def _ack(self, peer: Peer, sysid: int, compid: int, result: int, mission_type: int) -> None:
+    def _ack(self, peer: P, sysid: int, compid: int, result: int, mission_type: int) -> None:
         self._send(mav.MAVLink_mission_ack_message(sysid, compid, result, mission_type), peer)
 
     @staticmethod

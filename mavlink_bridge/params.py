@@ -22,7 +22,7 @@ import logging
 import math
 import struct
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, cast
 
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
@@ -192,22 +192,22 @@ class ParamServer:
             return [alias.target]
         return [a.spec.name for a in self._alias_list if a.target == name]
 
-    def handle(self, msg, peer: Peer) -> bool:
-        """Handle a parameter-protocol message; False if ``msg`` is not one."""
+    def handle(self, msg: mav.MAVLink_message, peer: Peer) -> bool:
+        """Handle a parameter-protocol message; False if ``msg`` is not one (``get_type()`` names its class)."""
         t = msg.get_type()
         if t == "PARAM_REQUEST_LIST":
             self.bridge.flavour.send_banner(peer)
             self._downloads.pop(peer, None)   # a repeat restarts it, at the back: O(1), however many run
             self._downloads[peer] = 0
         elif t == "PARAM_REQUEST_READ":
-            self._read(msg, peer)
+            self._read(cast(mav.MAVLink_param_request_read_message, msg), peer)
         elif t == "PARAM_SET":
-            self._set(msg, peer)
+            self._set(cast(mav.MAVLink_param_set_message, msg), peer)
         else:
             return False
         return True
 
-    def _read(self, msg, peer: Peer) -> None:
+    def _read(self, msg: mav.MAVLink_param_request_read_message, peer: Peer) -> None:
         if msg.param_index >= 0:
             if msg.param_index >= self.count():
                 return   # no such index: no answer, as ArduPilot
@@ -220,7 +220,7 @@ class ParamServer:
             return
         self.bridge.send(self.value_message(name), peer)
 
-    def _set(self, msg, peer: Peer) -> None:
+    def _set(self, msg: mav.MAVLink_param_set_message, peer: Peer) -> None:
         reg = self.registry
         name = _param_id(msg.param_id)
         if not self.known(name):
