@@ -241,6 +241,7 @@ class FtpServer:
         if last is not None and last[0] == req.session and last[1] == req.seq and req.opcode != Op.BURST_READ_FILE:
             return Response(replies=list(last[2]))     # a repeat: the reply was lost
         response = Response()
+        reply: bytes | None
         try:
             if req.size > DATA_LEN:
                 raise _RefusedError(Err.INVALID_DATA_SIZE)
@@ -371,7 +372,7 @@ class FtpServer:
 
     def _source(self, path: str) -> _ParamSource | _FileSource | _BytesSource:
         query = self._param_query(path)
-        if query is not None:
+        if query is not None and self.params is not None:
             try:
                 return _ParamSource(self.params(), query)
             except ValueError as err:

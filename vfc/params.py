@@ -33,6 +33,7 @@ import struct
 from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Protocol
 
 log = logging.getLogger(__name__)
 
@@ -452,7 +453,16 @@ def _is_int_text(text: str) -> bool:
     return text.lstrip("-").isdigit()
 
 
-def apply_parm(registry: ParamRegistry, path: str | os.PathLike[str]) -> dict[str, Value]:
+class ParamTarget(Protocol):
+    """What a parameter file is applied to: the registry, or a view of it under another autopilot's names
+    (``vfc.param_names.ParamNames``)."""
+
+    def check(self, name: str, value: object) -> Value: ...
+
+    def update(self, values: Mapping[str, object]) -> dict[str, Value]: ...
+
+
+def apply_parm(registry: ParamTarget, path: str | os.PathLike[str]) -> dict[str, Value]:
     """Apply a .parm file all or nothing: every line is checked first; on the first bad one a
     ParamFileError naming file, line, parameter and value is raised and nothing is changed. ``registry``
     may be a view with the same ``check`` and ``update`` (``vfc.param_names.ParamNames``: another
