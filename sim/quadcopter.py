@@ -139,6 +139,13 @@ class Quadcopter:
         self._wind.set_model(model)
         self._push_wind()
 
+    def share_wind(self, wind) -> None:
+        """Take the wind from ``wind`` instead of this airframe's own ``WindState``: an object with the same
+        ``model``, ``velocity()``, ``advance(dt)`` and ``set_model(model)``, which several airframes may share
+        (a swarm's one wind field, advanced by its owner once per tick)."""
+        self._wind = wind
+        self._push_wind()
+
     def set_rotor_efficiency(self, rotor: int, factor: float) -> None:
         """Scale rotor ``rotor``'s (0-based) thrust and torque by ``factor`` (1 = healthy, 0.7 = 30% lost)."""
         if not 0 <= rotor < 4:

@@ -1,0 +1,227 @@
+"""``Swarm``: several simulated vehicles in one world, stepped on one integer tick clock.
+
+Every ``step()`` is one controller tick of every vehicle, in order (vehicle 0 .. N-1): all vehicles step
+tick k before any steps tick k + 1, and each vehicle's observers (its MAVLink bridge, its log) run right
+after its own tick, as in a single ``Simulation``. Usable in-process without sockets: ``swarm.vehicles[i]``
+is vehicle i's ``Vehicle`` (the command API of a single vehicle), ``swarm.sims[i]`` its ``Simulation``.
+
+One world:
+
+* one wind field: every airframe takes its wind from one ``SharedWind`` (the swarm's ``WindModel``, gusts
+  from one generator seeded by ``wind_seed``, advanced once per tick), so all vehicles feel the same wind at
+  the same tick; a vehicle's SIM_WIND_* parameters do not change it (``set_wind`` does).
+* one frame: vehicle i's home (``sim.config.home``) sits at ``origins[i]``, ENU metres on the tangent plane
+  of the swarm's origin (default vehicle 0's home); ``world_position(i)`` = origin + its local truth position.
+* collisions: two vehicles whose airframe spheres (radius: the arm length) overlap in truth collide. The
+  collision is recorded (``collisions``, ``listeners``), announced by both controllers as an EMERGENCY event
+  (in each vehicle's log and STATUSTEXT) and crashes both as the controller's crash check does: crash
+  latched (pre-arm then refuses until a reboot), disarmed in the air, so both fall. Each pair collides once.
+
+Same simulations, wind and seeds give the same swarm flight, bit for bit.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from sim.environment import WindModel, WindState
+from sim.geodesy import Home, LocalTangentPlane
+from vfc.sitl.simulation import Simulation
+from vfc.types import Severity
+from vfc.vehicle import Vehicle
+
+
+class SharedWind:
+    """One wind field for many airframes (``Quadcopter.share_wind``): the airframes read it; only the swarm
+    advances it (``tick``) or changes it (``set``); an airframe's own ``advance``/``set_model`` do nothing."""
+
+    def __init__(self, model: WindModel, seed: int) -> None:
+        self._state = WindState(model, np.random.default_rng(seed))
+
+    @property
+    def model(self) -> WindModel:
+        """The swarm's wind model."""
+        return self._state.model
+
+    def velocity(self) -> tuple[float, float, float]:
+        """The wind now, ENU [m/s] (the same everywhere)."""
+        return self._state.velocity()
+
+    def advance(self, dt: float) -> None:
+        """An airframe's step: nothing (``tick`` advances the shared gusts once per swarm tick)."""
+
+    def set_model(self, model: WindModel) -> None:
+        """An airframe's SIM_WIND_* change: nothing (the world's wind is the swarm's, ``set``)."""
+
+    def tick(self, dt: float) -> None:
+        """Advance the gusts by one swarm tick."""
+        self._state.advance(dt)
+
+    def set(self, model: WindModel) -> None:
+        """Change the world's wind (gusts keep their current value)."""
+        self._state.set_model(model)
+
+
+@dataclass(frozen=True)
+class Collision:
+    """Two vehicles' airframe spheres overlapped at ``time`` (indices into the swarm, their sysids, the
+    distance between their centres [m] and the midpoint in the swarm frame, ENU [m])."""
+
+    time: float
+    a: int
+    b: int
+    sysid_a: int
+    sysid_b: int
+    distance: float
+    position: tuple[float, float, float]
+
+
+def sysid_of(sim: Simulation) -> int:
+    """The vehicle's MAVLink system id (its SYSID_THISMAV)."""
+    return int(sim.params["SYSID_THISMAV"])
+
+
+class Swarm:
+    """N simulations on one tick clock in one world (module doc).
+
+    Args:
+        sims: fresh simulations (not stepped yet), all with the same loop rates.
+        origin: the swarm frame's origin (default: the first vehicle's home).
+        wind: the world's wind (default: the first vehicle's ``config.wind``).
+        wind_seed: seed of the shared gusts.
+        collisions: False = vehicles pass through each other.
+    """
+
+    def __init__(self, sims: Sequence[Simulation], origin: Home | None = None, wind: WindModel | None = None,
+                 wind_seed: int = 0, collisions: bool = True) -> None:
+        if not sims:
+            raise ValueError("a swarm needs at least one vehicle")
+        first = sims[0]
+        for i, sim in enumerate(sims):
+            if sim.tick != 0:
+                raise ValueError(f"vehicle {i} has already been stepped (tick {sim.tick}); a swarm starts fresh")
+            if (sim.base_rate, sim.ctrl_ticks) != (first.base_rate, first.ctrl_ticks):
+                raise ValueError(f"vehicle {i} runs its controller at {sim.base_rate / sim.ctrl_ticks:g} Hz on a "
+                                 f"{sim.base_rate:g} Hz clock, vehicle 0 at {first.base_rate / first.ctrl_ticks:g} Hz "
+                                 f"on {first.base_rate:g} Hz: one swarm clock needs the same rates")
+        self.sims: list[Simulation] = list(sims)
+        self.base_rate = first.base_rate
+        self.ctrl_ticks = first.ctrl_ticks
+        self.tick = 0
+        self.origin = origin or first.config.home
+        plane = LocalTangentPlane(self.origin)
+        self.origins = np.array([plane.enu_from_geodetic(s.config.home.lat_deg, s.config.home.lon_deg,
+                                                         s.config.home.alt_m) for s in self.sims])
+        self.wind = SharedWind(wind or first.config.wind, wind_seed)
+        for sim in self.sims:
+            sim.quad.share_wind(self.wind)
+        self.collisions_enabled = collisions
+        self.collisions: list[Collision] = []
+        self.listeners: list[Callable[[Collision], None]] = []
+        self._collided: set[tuple[int, int]] = set()
+        self._reach2 = np.zeros((0, 0))
+        self._refresh_reach()
+        overlapping = self._overlaps()
+        if overlapping:
+            i, j, d = overlapping[0]
+            raise ValueError(f"vehicles {i} and {j} (sysid {sysid_of(self.sims[i])} and {sysid_of(self.sims[j])}) "
+                             f"start {d:.2f} m apart: their airframe spheres overlap (place them apart)")
+
+    # --- the clock -----------------------------------------------------------------------------------------
+    @property
+    def time(self) -> float:
+        """Simulated time of the swarm [s] (a rebooted vehicle's own clock restarts at 0)."""
+        return self.tick / self.base_rate
+
+    @property
+    def vehicles(self) -> list[Vehicle]:
+        """Each vehicle's command API, by index."""
+        return [sim.vehicle for sim in self.sims]
+
+    def __len__(self) -> int:
+        return len(self.sims)
+
+    def step(self) -> None:
+        """One controller tick of every vehicle (vehicle 0 first), then the collision check."""
+        self.wind.tick(self.ctrl_ticks / self.base_rate)
+        for sim in self.sims:
+            sim.step()
+        self.tick += self.ctrl_ticks
+        if self.collisions_enabled and len(self.sims) > 1:
+            self._check_collisions()
+
+    def run(self, seconds: float, until: Callable[[Swarm], bool] | None = None) -> bool:
+        """Step for ``seconds`` of simulated time, or until ``until(swarm)`` is true (then return True)."""
+        end = self.tick + round(seconds * self.base_rate)
+        while self.tick < end:
+            self.step()
+            if until is not None and until(self):
+                return True
+        return False
+
+    def set_wind(self, model: WindModel) -> None:
+        """Change the world's wind, for every vehicle at once."""
+        self.wind.set(model)
+        for sim in self.sims:
+            sim.quad.share_wind(self.wind)
+
+    def replace(self, index: int, sim: Simulation) -> None:
+        """Put a fresh simulation in vehicle ``index``'s place (a reboot: same home, its own clock from 0)."""
+        if (sim.base_rate, sim.ctrl_ticks) != (self.base_rate, self.ctrl_ticks):
+            raise ValueError("the new simulation runs at other loop rates than the swarm")
+        sim.quad.share_wind(self.wind)
+        self.sims[index] = sim
+        self._collided = {pair for pair in self._collided if index not in pair}
+        self._refresh_reach()
+
+    # --- one world -----------------------------------------------------------------------------------------
+    def world_position(self, index: int) -> tuple[float, float, float]:
+        """Vehicle ``index``'s true position in the swarm frame, ENU [m]."""
+        p, o = self.sims[index].quad.position, self.origins[index]
+        return (float(o[0] + p[0]), float(o[1] + p[1]), float(o[2] + p[2]))
+
+    def world_positions(self) -> np.ndarray:
+        """Every vehicle's true position in the swarm frame, ENU [m], shape (N, 3)."""
+        return np.array([sim.quad.position for sim in self.sims]) + self.origins
+
+    def _refresh_reach(self) -> None:
+        radii = np.array([sim.airframe.arm_length for sim in self.sims])
+        reach = radii[:, None] + radii[None, :]
+        self._reach2 = reach * reach
+        np.fill_diagonal(self._reach2, -1.0)
+
+    def _overlaps(self) -> list[tuple[int, int, float]]:
+        pos = self.world_positions()
+        delta = pos[:, None, :] - pos[None, :, :]
+        dist2 = np.einsum("ijk,ijk->ij", delta, delta)
+        hits = np.argwhere(np.triu(dist2 < self._reach2, 1))
+        return [(int(i), int(j), math.sqrt(dist2[i, j])) for i, j in hits]
+
+    def _check_collisions(self) -> None:
+        for i, j, distance in self._overlaps():
+            if (i, j) in self._collided:
+                continue
+            self._collided.add((i, j))
+            mid = (self.world_position(i), self.world_position(j))
+            event = Collision(self.time, i, j, sysid_of(self.sims[i]), sysid_of(self.sims[j]), distance,
+                              tuple(float((a + b) / 2) for a, b in zip(*mid)))
+            self.collisions.append(event)
+            _crash(self.sims[i], event.sysid_b, distance)
+            _crash(self.sims[j], event.sysid_a, distance)
+            for listener in self.listeners:
+                listener(event)
+
+
+def _crash(sim: Simulation, other_sysid: int, distance: float) -> None:
+    """The collision as the controller's crash check handles a crash (``vfc.failsafe.check_crash``): crash
+    latched, an EMERGENCY event, the crash failsafe raised, disarmed in the air (the motors stop)."""
+    fc = sim.fc
+    fc.crashed = True
+    fc.emit(Severity.EMERGENCY, f"Crash: collision with vehicle {other_sysid} ({distance:.2f} m): Disarming",
+            "collision")
+    fc.failsafes.add("crash")
+    fc.disarm(force=True, reason="collision")
