@@ -1,0 +1,297 @@
+"""``vfc swarm``: N vehicles in one process on one clock (``vfc.sitl.swarm.Swarm``), each a complete MAVLink
+vehicle on ArduPilot's per-instance ports, paced together to wall time.
+
+Conventions of ArduPilot's ``sim_vehicle.py --count N``: instances ``--instance I`` .. I + N - 1, sysid =
+instance + 1 (``--auto-sysid``, always on here), instance i's links udpout to 127.0.0.1:14550 + 10 i and
+:14551 + 10 i (the two outputs sim_vehicle.py gives each instance's MAVProxy), placement by
+``--auto-offset-line`` or a ``--swarm`` file (``vfc.sitl.placement``). One MCAP log per vehicle, named by its
+sysid as ``vfc run``'s.
+
+Not ``vfc run --instance``'s second port, 14540 + 10 i: that is instance i - 1's ground-station port, so in a
+swarm of consecutive instances every ground-station port would hear two vehicles (and pymavlink, which answers
+the last address it heard, would send half its commands to the wrong one).
+
+``build_swarm`` is the same swarm without sockets, for autonomy code in the same process.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import math
+import select
+import signal
+import sys
+import time
+from dataclasses import dataclass, field, replace
+
+from sim.environment import WindModel
+from sim.geodesy import Home
+from vfc.app.options import DEFAULT_HOME, RunOptions, build_simulation
+from vfc.app.pacing import Pacer
+from vfc.sitl.placement import Offset, PlacementError, offset_line, parse_offset_line, read_swarm_file, spawn_homes
+from vfc.sitl.swarm import Collision, Swarm
+
+log = logging.getLogger("vfc")
+
+DEFAULT_OFFSET_LINE = (90.0, 5.0)   # bearing deg, spacing m: a line to the east, 5 m apart
+OVERRIDE_KEYS = ("airframe", "params", "seed")
+STATUS_PERIOD = 1.0                 # simulated seconds between status lines on a terminal
+
+
+@dataclass
+class SwarmOptions:
+    """A swarm: the options every vehicle shares (``base``), how many, where and what differs per vehicle.
+
+    Attributes:
+        base: the shared options (home = the base location; seed = vehicle 0's, vehicle k gets seed + k).
+        count: number of vehicles.
+        offset_line: (bearing deg, spacing m) of ``--auto-offset-line`` (ignored with ``swarm_file``).
+        swarm_file: a swarminit.txt-format file of per-instance offsets and headings.
+        overrides: instance -> {"airframe"|"params"|"seed": value} (``--vehicle``).
+        collisions: False = vehicles pass through each other.
+    """
+
+    base: RunOptions = field(default_factory=RunOptions)
+    count: int = 1
+    offset_line: tuple[float, float] = DEFAULT_OFFSET_LINE
+    swarm_file: str | None = None
+    overrides: dict[int, dict[str, str]] = field(default_factory=dict)
+    collisions: bool = True
+
+
+def offsets_of(opts: SwarmOptions) -> list[Offset]:
+    """Each vehicle's start offset and heading from the base location."""
+    if opts.swarm_file is not None:
+        return read_swarm_file(opts.swarm_file, opts.count, opts.base.instance)
+    return offset_line(opts.count, *opts.offset_line)
+
+
+def vehicle_options(opts: SwarmOptions) -> list[RunOptions]:
+    """Vehicle k's own ``RunOptions``: instance I + k, sysid I + k + 1, its home, seed, airframe, params."""
+    base = opts.base
+    unknown = sorted(set(opts.overrides) - set(range(base.instance, base.instance + opts.count)))
+    if unknown:
+        raise PlacementError(f"--vehicle: instance {unknown[0]} is not one of this swarm's "
+                             f"({base.instance}..{base.instance + opts.count - 1})")
+    homes = spawn_homes(base.home or DEFAULT_HOME, offsets_of(opts))
+    out = []
+    for k, home in enumerate(homes):
+        instance = base.instance + k
+        own = opts.overrides.get(instance, {})
+        sysid = instance + 1
+        if not 1 <= sysid <= 255:
+            raise PlacementError(f"--count/--instance: instance {instance} would be sysid {sysid} (1..255)")
+        out.append(replace(base, instance=instance, sysid=sysid, home=home,
+                           airframe=own.get("airframe", base.airframe),
+                           params_file=own.get("params", base.params_file),
+                           seed=int(own["seed"]) if "seed" in own else base.seed + k,
+                           mavlink=[], extra_params={**base.extra_params, "SYSID_THISMAV": sysid},
+                           faults=list(base.faults)))
+    return out
+
+
+def instance_ports(instance: int) -> tuple[int, int]:
+    """The UDP ports instance ``instance`` sends to on 127.0.0.1: 14550 + 10 i and 14551 + 10 i (module doc)."""
+    return 14550 + 10 * instance, 14551 + 10 * instance
+
+
+def wind_of(opts: RunOptions) -> WindModel:
+    """The world's wind from ``--wind`` (calm without it)."""
+    if not opts.wind:
+        return WindModel()
+    w = opts.wind
+    return WindModel(speed=w[0], direction_deg=w[1], gust=w[2] if len(w) > 2 else 0.0)
+
+
+def build_swarm(opts: SwarmOptions) -> tuple[Swarm, list[RunOptions]]:
+    """The swarm (no sockets, no logs) and each vehicle's options: the in-process Python API."""
+    per_vehicle = vehicle_options(opts)
+    base_home = opts.base.home or DEFAULT_HOME
+    swarm = Swarm([build_simulation(o) for o in per_vehicle], origin=Home(*base_home[:3]),
+                  wind=wind_of(opts.base), wind_seed=opts.base.seed, collisions=opts.collisions)
+    return swarm, per_vehicle
+
+
+# --- vfc swarm ------------------------------------------------------------------------------------------
+@dataclass
+class _Member:
+    """One vehicle of a running ``vfc swarm``: its options, bridge and current log."""
+
+    opts: RunOptions
+    bridge: object
+    logger: object | None = None
+    holder: dict[str, object] = field(default_factory=dict)   # {"now": logger}: what FTP must not serve
+
+
+def _attach(sim, bridge) -> None:
+    sim.observers.append(lambda _s: bridge.pump())
+
+
+def run_swarm(opts: SwarmOptions, out=sys.stdout) -> int:
+    """``vfc swarm``: start every vehicle on its links and run the swarm until Ctrl-C, SIGTERM or
+    ``--duration``; returns the exit status."""
+    from mavlink_bridge.bridge import MavlinkBridge
+    from mavlink_bridge.dialect import dialect_named
+    from mavlink_bridge.links import LinkSpec
+    from vfc.app.recording import served_logs, start_log
+    from vfc.app.run import reboot_vehicle
+
+    dialect = dialect_named("ardupilot")
+    swarm, per_vehicle = build_swarm(opts)
+    members: list[_Member] = []
+    try:
+        for sim, vopts in zip(swarm.sims, per_vehicle):
+            holder: dict[str, object] = {"now": None}
+            links = [LinkSpec("udpout", "127.0.0.1", port) for port in instance_ports(vopts.instance)]
+            bridge = MavlinkBridge(sim, links, dialect=dialect,
+                                   sysid=vopts.sysid, instance=vopts.instance,
+                                   log_files=served_logs(vopts, lambda h=holder: h["now"]))
+            _attach(sim, bridge)
+            member = _Member(vopts, bridge, holder=holder)
+            members.append(member)
+            member.logger = holder["now"] = start_log(sim, vopts, vopts.sysid, bridge)
+    except BaseException:
+        for m in members:
+            m.bridge.close()
+            if m.logger is not None:
+                m.logger.close()
+        raise
+
+    def on_collision(c: Collision) -> None:
+        print(f"\nvfc: collision at t = {c.time:.2f} s: sysid {c.sysid_a} and {c.sysid_b}, {c.distance:.2f} m "
+              f"apart at ({c.position[0]:.1f}, {c.position[1]:.1f}, {c.position[2]:.1f}) m ENU: both crashed",
+              file=out, flush=True)
+    swarm.listeners.append(on_collision)
+
+    speed = "max" if not math.isfinite(opts.base.speedup) else f"{opts.base.speedup:g}"
+    print(f"vfc: swarm of {len(members)} vehicles, one clock, speedup {speed}, collisions "
+          f"{'on' if opts.collisions else 'off'}", file=out)
+    for m in members:
+        home = m.opts.home
+        links = ", ".join(link.spec.url for link in m.bridge.links)
+        print(f"vfc: sysid {m.opts.sysid} (instance {m.opts.instance}) {m.opts.airframe}, home {home[0]:.7f},"
+              f"{home[1]:.7f},{home[2]:.1f} heading {home[3]:g}, seed {m.opts.seed}: {links}"
+              + (f"; log {m.logger.path}" if m.logger is not None else ""), file=out)
+    out.flush()
+
+    stop = {"now": False}
+
+    def on_signal(signum, frame) -> None:
+        stop["now"] = True
+
+    previous = signal.signal(signal.SIGTERM, on_signal)
+    socks = [link.sock for m in members for link in m.bridge.links]
+    pacer = Pacer(opts.base.speedup)
+    end = opts.base.duration
+
+    def idle(seconds: float) -> None:
+        select.select(socks, [], [], seconds)
+        for m in members:
+            m.bridge.pump()
+
+    def reboots() -> None:
+        for index, m in enumerate(members):
+            if not m.bridge.reboot_requested:
+                continue
+            if m.logger is not None:
+                m.logger.close()
+            reboot_vehicle(m.bridge, m.opts)
+            swarm.replace(index, m.bridge.sim)
+            m.logger = m.holder["now"] = start_log(m.bridge.sim, m.opts, m.opts.sysid, m.bridge)
+            print(f"\nvfc: sysid {m.opts.sysid} rebooted" + (f"; log {m.logger.path}" if m.logger else ""),
+                  file=out, flush=True)
+
+    wall0 = time.monotonic()
+    try:
+        while not stop["now"] and (end is None or swarm.time < end):
+            delay = pacer.wait(swarm.time)
+            if delay > 0.0005:
+                idle(min(delay, 0.05))
+                continue
+            swarm.step()
+            reboots()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        for m in members:
+            m.bridge.close()
+            if m.logger is not None:
+                m.logger.close()
+    wall = time.monotonic() - wall0
+    print(f"vfc: swarm stopped at t = {swarm.time:.1f} s ({swarm.time / max(wall, 1e-9):.1f}x real time), "
+          f"{len(swarm.collisions)} collision(s)", file=out, flush=True)
+    for m in members:
+        if m.logger is not None:
+            state = f" (incomplete: {m.logger.error})" if m.logger.error else ""
+            print(f"vfc: sysid {m.opts.sysid} log {m.logger.path}{state}", file=out, flush=True)
+    return 0
+
+
+# --- the command line -----------------------------------------------------------------------------------
+def _offset_line(text: str) -> tuple[float, float]:
+    try:
+        return parse_offset_line(text)
+    except PlacementError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+
+
+def parse_vehicle_override(text: str) -> tuple[int, dict[str, str]]:
+    """``--vehicle INSTANCE:KEY=VALUE[,KEY=VALUE]`` with KEY airframe, params or seed."""
+    from sim import airframes
+
+    head, sep, rest = text.partition(":")
+    try:
+        instance = int(head)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--vehicle {text!r}: instance {head!r} is not an integer") from None
+    if not sep or not rest.strip():
+        raise argparse.ArgumentTypeError(f"--vehicle {text!r}: expected INSTANCE:KEY=VALUE[,KEY=VALUE]")
+    values: dict[str, str] = {}
+    for item in rest.split(","):
+        key, eq, value = (part.strip() for part in item.partition("="))
+        if not eq or key not in OVERRIDE_KEYS:
+            raise argparse.ArgumentTypeError(f"--vehicle {text!r}: {item!r} is not KEY=VALUE with KEY one of "
+                                             f"{', '.join(OVERRIDE_KEYS)}")
+        if key == "airframe" and value not in airframes.names():
+            raise argparse.ArgumentTypeError(f"--vehicle {text!r}: unknown airframe {value!r}; valid: "
+                                             f"{', '.join(airframes.names())}")
+        if key == "seed" and not (value.isdigit() and int(value) < 2**31):
+            raise argparse.ArgumentTypeError(f"--vehicle {text!r}: seed {value!r} is not an integer 0..2^31-1")
+        values[key] = value
+    return instance, values
+
+
+def add_swarm_command(sub, add_sim_options, options_of, int_range) -> None:
+    """Add ``vfc swarm`` to the subcommands ``sub`` with the command line's own helpers (``vfc.app.cli``, which
+    imports this module): ``add_sim_options(parser, default_speedup)`` adds the options shared with ``vfc
+    run``, ``options_of(args)`` turns them into ``RunOptions``, ``int_range(flag, lo, hi)`` parses an integer."""
+    p = sub.add_parser("swarm", help="run N vehicles in one process on one clock, each on MAVLink",
+                       description=__doc__.split("\n\n")[0].replace("``", "'"))
+    add_sim_options(p, 1.0)
+    p.add_argument("--count", type=int_range("--count", 1, 255), default=1, help="number of vehicles")
+    p.add_argument("--instance", "-I", type=int_range("--instance", 0, 254), default=0,
+                   help="first vehicle's instance (sysid instance + 1; sends to ports 14550 + 10 instance and "
+                        "14551 + 10 instance); the others follow")
+    place = p.add_mutually_exclusive_group()
+    place.add_argument("--auto-offset-line", dest="offset_line", type=_offset_line, default=DEFAULT_OFFSET_LINE,
+                       metavar="BEARING,DIST", help="vehicles on a line along compass BEARING, DIST metres apart "
+                                                    "(default 90,5)")
+    place.add_argument("--swarm", dest="swarm_file", default=None, metavar="FILE",
+                       help="per-instance INSTANCE=EAST,NORTH,UP,HEADING lines (ArduPilot's swarminit.txt)")
+    p.add_argument("--auto-sysid", action="store_true",
+                   help="sysid = instance + 1 (ArduPilot's flag; always so here)")
+    p.add_argument("--vehicle", dest="overrides", type=parse_vehicle_override, action="append", default=[],
+                   metavar="INSTANCE:KEY=VALUE[,KEY=VALUE]",
+                   help="what differs for one vehicle: airframe, params (file), seed (repeatable)")
+    p.add_argument("--no-collisions", action="store_true", help="vehicles pass through each other")
+
+    def run(args: argparse.Namespace) -> int:
+        overrides: dict[int, dict[str, str]] = {}
+        for instance, values in args.overrides:
+            overrides.setdefault(instance, {}).update(values)
+        opts = SwarmOptions(base=options_of(args), count=args.count, offset_line=args.offset_line,
+                            swarm_file=args.swarm_file, overrides=overrides, collisions=not args.no_collisions)
+        return run_swarm(opts)
+    p.set_defaults(func=run)
