@@ -23,6 +23,7 @@ import select
 import signal
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 from sim.environment import WindModel
@@ -128,9 +129,9 @@ def _attach(sim, bridge) -> None:
     sim.observers.append(lambda _s: bridge.pump())
 
 
-def run_swarm(opts: SwarmOptions, out=sys.stdout) -> int:
-    """``vfc swarm``: start every vehicle on its links and run the swarm until Ctrl-C, SIGTERM or
-    ``--duration``; returns the exit status."""
+def run_swarm(opts: SwarmOptions, out=sys.stdout, ports_of: Callable[[int], tuple[int, ...]] = instance_ports) -> int:
+    """``vfc swarm``: start every vehicle on its links (udpout to 127.0.0.1 at ``ports_of(instance)``) and run
+    the swarm until Ctrl-C, SIGTERM or ``--duration``; returns the exit status."""
     from mavlink_bridge.bridge import MavlinkBridge
     from mavlink_bridge.dialect import dialect_named
     from mavlink_bridge.links import LinkSpec
@@ -143,7 +144,7 @@ def run_swarm(opts: SwarmOptions, out=sys.stdout) -> int:
     try:
         for sim, vopts in zip(swarm.sims, per_vehicle):
             holder: dict[str, object] = {"now": None}
-            links = [LinkSpec("udpout", "127.0.0.1", port) for port in instance_ports(vopts.instance)]
+            links = [LinkSpec("udpout", "127.0.0.1", port) for port in ports_of(vopts.instance)]
             bridge = MavlinkBridge(sim, links, dialect=dialect,
                                    sysid=vopts.sysid, instance=vopts.instance,
                                    log_files=served_logs(vopts, lambda h=holder: h["now"]))

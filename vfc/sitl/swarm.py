@@ -123,7 +123,8 @@ class Swarm:
         self.collisions: list[Collision] = []
         self.listeners: list[Callable[[Collision], None]] = []
         self._collided: set[tuple[int, int]] = set()
-        self._reach2 = np.zeros((0, 0))
+        self._axis = 0
+        self._axis_period = round(self.base_rate / self.ctrl_ticks) * self.ctrl_ticks   # ticks of about 1 s
         self._refresh_reach()
         overlapping = self._overlaps()
         if overlapping:
@@ -189,17 +190,40 @@ class Swarm:
         return np.array([sim.quad.position for sim in self.sims]) + self.origins
 
     def _refresh_reach(self) -> None:
-        radii = np.array([sim.airframe.arm_length for sim in self.sims])
-        reach = radii[:, None] + radii[None, :]
-        self._reach2 = reach * reach
-        np.fill_diagonal(self._reach2, -1.0)
+        self._radii = [sim.airframe.arm_length for sim in self.sims]
+        self._max_reach = 2.0 * max(self._radii)
+        self._origin_list = [tuple(float(c) for c in o) for o in self.origins]
+
+    def _points(self) -> list[tuple[float, float, float]]:
+        return [(o[0] + p[0], o[1] + p[1], o[2] + p[2])
+                for o, p in zip(self._origin_list, [sim.quad.position for sim in self.sims])]
 
     def _overlaps(self) -> list[tuple[int, int, float]]:
-        pos = self.world_positions()
-        delta = pos[:, None, :] - pos[None, :, :]
-        dist2 = np.einsum("ijk,ijk->ij", delta, delta)
-        hits = np.argwhere(np.triu(dist2 < self._reach2, 1))
-        return [(int(i), int(j), math.sqrt(dist2[i, j])) for i, j in hits]
+        """Pairs (i < j) whose spheres overlap now, with their distance: sort and sweep along the axis (east or
+        north) of the larger spread, re-chosen once a second, so a spread-out swarm costs about N
+        comparisons a tick instead of N^2 / 2."""
+        pts = self._points()
+        if self.tick % self._axis_period == 0:
+            spread = [max(p[k] for p in pts) - min(p[k] for p in pts) for k in (0, 1)]
+            self._axis = 0 if spread[0] >= spread[1] else 1
+        axis, reach, radii = self._axis, self._max_reach, self._radii
+        n = len(pts)
+        order = sorted(range(n), key=lambda i: pts[i][axis])
+        hits = []
+        for k in range(n):
+            i = order[k]
+            pi = pts[i]
+            for m in range(k + 1, n):
+                j = order[m]
+                pj = pts[j]
+                if pj[axis] - pi[axis] >= reach:
+                    break
+                dx, dy, dz = pj[0] - pi[0], pj[1] - pi[1], pj[2] - pi[2]
+                d2 = dx * dx + dy * dy + dz * dz
+                r = radii[i] + radii[j]
+                if d2 < r * r:
+                    hits.append((min(i, j), max(i, j), math.sqrt(d2)))
+        return sorted(hits)
 
     def _check_collisions(self) -> None:
         for i, j, distance in self._overlaps():

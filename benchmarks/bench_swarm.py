@@ -1,0 +1,186 @@
+"""A swarm in one process (``vfc swarm``'s loop, ``vfc.app.swarm.run_swarm``) against N separate ``vfc run``
+processes: real-time factor, CPU per vehicle, memory per added vehicle.
+
+    .venv/bin/python benchmarks/bench_swarm.py [--sizes 1,10,30,100] [--processes 1,10] [--seconds 30]
+                                               [--paced-seconds 20] [--no-write]
+
+Every configuration runs in a fresh child process (so its peak RSS, ``ru_maxrss`` from ``wait4``, is its own),
+headless and unlogged: each vehicle has its full MAVLink bridge streaming its default telemetry to one sink
+socket nobody reads (no ground station answers, so nothing is requested), at ``--speedup max``. Rows:
+
+* swarm of N at max speed: simulated seconds per wall second of the whole swarm (x N = vehicle-seconds per
+  wall second), CPU seconds per simulated vehicle-second (= the share of one core a vehicle costs at real
+  time, without pacing), peak RSS and RSS per added vehicle against the swarm of 1 of the same run; the
+  swarm's start (a swarm of the same N run for 0.01 simulated s in the same child first) is subtracted;
+* N separate ``vfc run --speedup max`` processes at once, the same figures (their CPU includes each
+  process's start: imports and building the vehicle; the figure without it, N processes run for 0.01
+  simulated s subtracted, is given too);
+* a paced swarm (``--speedup 1`` for ``--paced-seconds`` of wall time): its CPU share per vehicle, what
+  pacing, socket polls and idle work add at real time.
+
+Results go to BENCHMARKS.md, section "## Swarm".
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from report import machine_lines, write_section  # noqa: E402
+
+
+def _child_swarm(count: int, seconds: float, speedup: float, sink: int) -> None:
+    """Run a swarm of ``count`` for 0.01 simulated s twice (a warm-up, then the start: building the vehicles and
+    their bridges), then a fresh one for ``seconds``; print the last's figures less the start's (one JSON line)."""
+    import io
+
+    from vfc.app.options import RunOptions
+    from vfc.app.swarm import SwarmOptions, run_swarm
+
+    figures = []
+    for duration in (0.01, 0.01, seconds):   # the first only warms up (lazy imports, dialect tables)
+        opts = SwarmOptions(base=RunOptions(no_log=True, speedup=speedup, duration=duration), count=count)
+        c0, t0 = time.process_time(), time.perf_counter()
+        run_swarm(opts, out=io.StringIO(), ports_of=lambda _i: (sink,))
+        figures.append((time.process_time() - c0, time.perf_counter() - t0))
+    _, (cpu0, wall0), (cpu, wall) = figures
+    print(json.dumps({"cpu": cpu - cpu0, "wall": wall - wall0, "sim": seconds - 0.01, "start_cpu": cpu0}))
+
+
+def _sink() -> socket.socket:
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    return s
+
+
+def _wait_all(procs: list[subprocess.Popen]) -> list[tuple[float, int]]:
+    """(CPU seconds, peak RSS KiB) of each child, from wait4."""
+    out = []
+    for p in procs:
+        _, status, usage = os.wait4(p.pid, 0)
+        p.returncode = os.waitstatus_to_exitcode(status)
+        if p.returncode != 0:
+            raise RuntimeError(f"child {p.args} exited {p.returncode}: {p.stderr.read() if p.stderr else ''}")
+        out.append((usage.ru_utime + usage.ru_stime, usage.ru_maxrss))
+    return out
+
+
+def swarm_run(count: int, seconds: float, speedup: float = math.inf) -> dict[str, float]:
+    """One swarm in a child process: its wall, CPU (in-loop and whole child), peak RSS."""
+    sink = _sink()
+    t0 = time.perf_counter()
+    p = subprocess.Popen([sys.executable, __file__, "--child", str(count), str(seconds),
+                          "max" if math.isinf(speedup) else str(speedup), str(sink.getsockname()[1])],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    ((cpu_all, rss),) = _wait_all([p])
+    wall_all = time.perf_counter() - t0
+    sink.close()
+    inner = json.loads(p.stdout.read().strip().splitlines()[-1])
+    return {"n": count, "sim": inner["sim"], "wall": inner["wall"], "cpu": inner["cpu"], "cpu_all": cpu_all,
+            "start_cpu": inner["start_cpu"], "wall_all": wall_all, "rss_kib": rss}
+
+
+def processes_run(count: int, seconds: float) -> dict[str, float]:
+    """``count`` ``vfc run --speedup max`` processes at once (``seconds`` = 0: start-up only)."""
+    sink = _sink()
+    vfc = [str(Path(sys.executable).with_name("vfc"))]
+    t0 = time.perf_counter()
+    procs = [subprocess.Popen([*vfc, "run", "--speedup", "max", "--no-log", "--duration", f"{max(seconds, 0.01)}",
+                               "--instance", str(i), "--mavlink", f"udpout:127.0.0.1:{sink.getsockname()[1]}"],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True) for i in range(count)]
+    usage = _wait_all(procs)
+    wall = time.perf_counter() - t0
+    sink.close()
+    return {"n": count, "sim": seconds, "wall": wall, "cpu": sum(u[0] for u in usage),
+            "rss_kib": sum(u[1] for u in usage) / count}
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--sizes", default="1,10,30,100")
+    parser.add_argument("--processes", default="1,10")
+    parser.add_argument("--seconds", type=float, default=30.0, help="simulated seconds per run")
+    parser.add_argument("--paced-seconds", type=float, default=20.0, help="wall seconds of the paced swarm")
+    parser.add_argument("--paced-count", type=int, default=10)
+    parser.add_argument("--no-write", action="store_true")
+    parser.add_argument("--child", nargs=4, help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.child:
+        n, seconds, speed, sink = args.child
+        _child_swarm(int(n), float(seconds), math.inf if speed == "max" else float(speed), int(sink))
+        return 0
+    sizes = [int(s) for s in args.sizes.split(",")]
+    swarms = [swarm_run(n, args.seconds) for n in sizes]
+    counts = [int(s) for s in args.processes.split(",")]
+    starts = {n: processes_run(n, 0.0) for n in counts}
+    separate = [processes_run(n, args.seconds) for n in counts]
+    paced = swarm_run(args.paced_count, args.paced_seconds, speedup=1.0)
+    one = swarms[0]
+    lines = [
+        "Command: `.venv/bin/python benchmarks/bench_swarm.py "
+        f"--sizes {args.sizes} --processes {args.processes} --seconds {args.seconds:g} "
+        f"--paced-seconds {args.paced_seconds:g}` (one run per row; each in a fresh child process; "
+        "headless, no log; every vehicle with its MAVLink bridge streaming its default telemetry to a sink "
+        "nobody reads; vehicles on the ground after boot, the estimator aligning, then idle on the ground).",
+        "",
+        *machine_lines(),
+        "- load: shared by 7 helpers' sessions at once (tests and benchmarks of their own), so absolute "
+        "figures are pessimistic; the ratios are within one run",
+        "",
+        "| what | N | simulated s | wall s | swarm real-time factor | vehicle-s per wall s | CPU per vehicle "
+        "at real time | peak RSS | RSS per added vehicle |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for r in swarms:
+        added = "-" if r["n"] == one["n"] else f"{(r['rss_kib'] - one['rss_kib']) / (r['n'] - one['n']) / 1024:.2f} MB"
+        lines.append(f"| swarm, one process, max speed | {r['n']} | {r['sim']:g} | {r['wall']:.2f} | "
+                     f"{r['sim'] / r['wall']:.1f}x | {r['n'] * r['sim'] / r['wall']:.1f} | "
+                     f"{r['cpu'] / (r['n'] * r['sim']):.2%} | {r['rss_kib'] / 1024:.0f} MB | {added} |")
+    for r in separate:
+        net = (r["cpu"] - starts[r["n"]]["cpu"]) / (r["n"] * r["sim"])
+        lines.append(f"| {r['n']} separate `vfc run` processes, max speed | {r['n']} | {r['sim']:g} | "
+                     f"{r['wall']:.2f} | {r['sim'] / r['wall']:.1f}x | {r['n'] * r['sim'] / r['wall']:.1f} | "
+                     f"{r['cpu'] / (r['n'] * r['sim']):.2%} ({net:.2%} without start-up) | "
+                     f"{r['rss_kib'] / 1024:.0f} MB each | {r['rss_kib'] / 1024:.0f} MB |")
+    lines.append(f"| paced swarm, `--speedup 1` | {paced['n']} | {paced['sim']:g} | {paced['wall']:.2f} | "
+                 f"{paced['sim'] / paced['wall']:.2f}x | {paced['n'] * paced['sim'] / paced['wall']:.1f} | "
+                 f"{paced['cpu'] / (paced['n'] * paced['sim']):.2%} | {paced['rss_kib'] / 1024:.0f} MB | - |")
+    by_n = {r["n"]: r for r in swarms}
+    ratios = []
+    for r in separate:
+        s = by_n.get(r["n"])
+        if s is not None:
+            ratios.append(f"N = {r['n']}: CPU per vehicle-second, processes / swarm = "
+                          f"{(r['cpu'] / r['sim']) / (s['cpu'] / s['sim']):.2f} (processes' CPU with start-up; "
+                          f"the swarm's in its loop), memory per vehicle {r['rss_kib'] / 1024:.0f} MB vs "
+                          f"{s['rss_kib'] / 1024 / s['n']:.1f} MB (the swarm's peak RSS / N)")
+    lines += ["", "Start-up, not in the figures above except where said: one `vfc run` (imports, building the "
+                  f"vehicle, 0.01 simulated s) {starts[counts[0]]['cpu'] / counts[0]:.2f} s CPU; a swarm's vehicles "
+                  "and bridges, after the imports: " + ", ".join(f"N = {r['n']} {r['start_cpu']:.2f} s CPU"
+                                                                 for r in swarms) + ".",
+              "", *[f"- {t}" for t in ratios], "",
+              "Targets of issue 15 (100 vehicles at real time: a swarm real-time factor >= 1.0 at N = 100; <= 1% "
+              "of a core and <= 4 MB per vehicle): "
+              + (f"N = 100 at {by_n[100]['sim'] / by_n[100]['wall']:.2f}x, "
+                 f"{by_n[100]['cpu'] / (100 * by_n[100]['sim']):.2%} of a core per vehicle, "
+                 f"{(by_n[100]['rss_kib'] - one['rss_kib']) / 99 / 1024:.2f} MB per added vehicle"
+                 if 100 in by_n else "N = 100 not run") + "."]
+    text = "\n".join(lines)
+    print(text)
+    if not args.no_write:
+        write_section(ROOT / "BENCHMARKS.md", "## Swarm", text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
