@@ -19,10 +19,6 @@ on ports 14550 + 10 i), ArduCopter GCS_Mavlink.cpp SET_POSITION_TARGET_GLOBAL_IN
 from __future__ import annotations
 
 import math
-import os
-import signal
-import subprocess
-import sys
 import time
 
 import pytest
@@ -52,20 +48,16 @@ POSITION_ONLY = 0b110111111000   # type_mask: ignore velocity, acceleration, yaw
 
 
 @pytest.mark.timeout(400)
-def test_pymavlink_flies_a_swarm_in_a_moving_line(tmp_path):
+def test_pymavlink_flies_a_swarm_in_a_moving_line(tmp_path, launch_swarm):
     n = free_instance(COUNT)   # instances 100..200 with 14550 + 10 i free (14551 + 10 i is nobody's here)
     sysids = [n + 1 + k for k in range(COUNT)]
     clients = [MavlinkClient(14550 + 10 * (n + k)) for k in range(COUNT)]
-    with open(tmp_path / "swarm.out", "w") as out:   # the child keeps its own copy of the descriptor
-        proc = subprocess.Popen([sys.executable, "-m", "vfc", "swarm", "--count", str(COUNT), "--instance",
-                                 str(n), "--auto-offset-line", f"90,{SPACING:g}", "--speedup", str(SPEEDUP),
-                                 "--log-dir", str(tmp_path / "logs")],
-                                stdout=out, stderr=subprocess.STDOUT, start_new_session=True)
+    swarm = launch_swarm(["--count", str(COUNT), "--instance", str(n), "--auto-offset-line", f"90,{SPACING:g}",
+                          "--speedup", str(SPEEDUP), "--log-dir", str(tmp_path / "logs")])
 
     def detail() -> str:
-        state = "running" if proc.poll() is None else f"exited {proc.returncode}"
         alts = ", ".join(f"{s}: {c.relative_alt(s):.1f} m" for s, c in zip(sysids, clients))
-        return f"vfc swarm {state}; altitudes {alts}; output:\n{(tmp_path / 'swarm.out').read_text()}"
+        return f"altitudes {alts}; {swarm.describe()}"
 
     try:
         mav = clients[0].mavlink
@@ -97,18 +89,11 @@ def test_pymavlink_flies_a_swarm_in_a_moving_line(tmp_path):
                     0, s, 1, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, POSITION_ONLY, round(lat * 1e7),
                     round(lon * 1e7), ALTITUDE, 0, 0, 0, 0, 0, 0, 0, 0))
             time.sleep(0.2)
-            assert proc.poll() is None, detail()
+            assert swarm.process.poll() is None, detail()
     finally:
         for c in clients:
             c.close()
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGTERM)
-        try:
-            proc.wait(30)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait(10)
-    assert proc.returncode == 0, detail()
+    assert swarm.stop() == 0, detail()
 
     # The logged truth, one MCAP per vehicle (named by sysid), on the base location's tangent plane.
     paths = {s: next((tmp_path / "logs").glob(f"*_sys{s}.mcap")) for s in sysids}

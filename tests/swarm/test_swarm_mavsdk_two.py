@@ -12,10 +12,6 @@ PLACE_TOL.
 from __future__ import annotations
 
 import math
-import os
-import signal
-import subprocess
-import sys
 
 import pytest
 from mavsdk import ComponentType, Configuration, ConnectionResult, Mavsdk, log_subscribe, log_unsubscribe
@@ -36,7 +32,7 @@ WAIT = 60.0                # wall s for any one step (a loaded machine)
 
 
 @pytest.mark.timeout(240)
-def test_one_mavsdk_flies_two_vehicles_of_one_swarm(tmp_path):
+def test_one_mavsdk_flies_two_vehicles_of_one_swarm(launch_swarm):
     n = free_instance(2)
     sysids = (n + 1, n + 2)
     log_subscribe(lambda *_: True)   # MAVSDK's console chatter stays out of the test log
@@ -44,14 +40,10 @@ def test_one_mavsdk_flies_two_vehicles_of_one_swarm(tmp_path):
     for k in range(2):
         result = sdk.add_any_connection(f"udpin://127.0.0.1:{14550 + 10 * (n + k)}")
         assert result == ConnectionResult.SUCCESS, result
-    with open(tmp_path / "swarm.out", "w") as out:
-        proc = subprocess.Popen([sys.executable, "-m", "vfc", "swarm", "--count", "2", "--instance", str(n),
-                                 "--speedup", "5", "--no-log"], stdout=out, stderr=subprocess.STDOUT,
-                                start_new_session=True)
+    swarm = launch_swarm(["--count", "2", "--instance", str(n), "--speedup", "5", "--no-log"])
 
     def detail() -> str:
-        return (f"systems {[s.get_system_id() for s in sdk.get_systems()]}; vfc swarm output:\n"
-                f"{(tmp_path / 'swarm.out').read_text()}")
+        return f"systems {[s.get_system_id() for s in sdk.get_systems()]}; {swarm.describe()}"
 
     try:
         wait_for(lambda: sum(1 for s in sdk.get_systems() if s.has_autopilot()) == 2, WAIT,
@@ -83,11 +75,4 @@ def test_one_mavsdk_flies_two_vehicles_of_one_swarm(tmp_path):
     finally:
         sdk.destroy()
         log_unsubscribe()
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGTERM)
-        try:
-            proc.wait(30)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait(10)
-    assert proc.returncode == 0, detail()
+    assert swarm.stop() == 0, detail()

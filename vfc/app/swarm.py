@@ -27,7 +27,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 from sim.environment import WindModel
-from sim.geodesy import Home
+from sim.geodesy import Home, LocalTangentPlane
 from vfc.app.options import DEFAULT_HOME, RunOptions, build_simulation
 from vfc.app.pacing import Pacer
 from vfc.sitl.placement import Offset, PlacementError, offset_line, parse_offset_line, read_swarm_file, spawn_homes
@@ -51,6 +51,7 @@ class SwarmOptions:
         swarm_file: a swarminit.txt-format file of per-instance offsets and headings.
         overrides: instance -> {"airframe"|"params"|"seed": value} (``--vehicle``).
         collisions: False = vehicles pass through each other.
+        adsb: each vehicle reports the others to its ground stations as ADSB_VEHICLE (``mavlink_bridge.adsb``).
     """
 
     base: RunOptions = field(default_factory=RunOptions)
@@ -59,6 +60,7 @@ class SwarmOptions:
     swarm_file: str | None = None
     overrides: dict[int, dict[str, str]] = field(default_factory=dict)
     collisions: bool = True
+    adsb: bool = False
 
 
 def offsets_of(opts: SwarmOptions) -> list[Offset]:
@@ -125,6 +127,22 @@ class _Member:
     holder: dict[str, object] = field(default_factory=dict)   # {"now": logger}: what FTP must not serve
 
 
+def traffic_of(swarm: Swarm) -> list[list]:
+    """For each vehicle, the others as their transponders report them (their own position estimates)."""
+    from mavlink_bridge.adsb import Traffic
+
+    states = []
+    for sim, origin in zip(swarm.sims, swarm.origins):
+        status = sim.vehicle.status()
+        e, n, u = status.position
+        lat, lon, alt = LocalTangentPlane(sim.config.home).geodetic_from_enu(e, n, u)
+        world = (origin[0] + e, origin[1] + n, origin[2] + u)
+        states.append((int(sim.params["SYSID_THISMAV"]), lat, lon, alt, tuple(status.velocity), world))
+    return [[Traffic(sysid, lat, lon, alt, vel, math.dist(world, mine[5]))
+             for j, (sysid, lat, lon, alt, vel, world) in enumerate(states) if j != i]
+            for i, mine in enumerate(states)]
+
+
 def _attach(sim, bridge) -> None:
     sim.observers.append(lambda _s: bridge.pump())
 
@@ -132,6 +150,7 @@ def _attach(sim, bridge) -> None:
 def run_swarm(opts: SwarmOptions, out=sys.stdout, ports_of: Callable[[int], tuple[int, ...]] = instance_ports) -> int:
     """``vfc swarm``: start every vehicle on its links (udpout to 127.0.0.1 at ``ports_of(instance)``) and run
     the swarm until Ctrl-C, SIGTERM or ``--duration``; returns the exit status."""
+    from mavlink_bridge.adsb import send_traffic
     from mavlink_bridge.bridge import MavlinkBridge
     from mavlink_bridge.dialect import dialect_named
     from mavlink_bridge.links import LinkSpec
@@ -182,6 +201,7 @@ def run_swarm(opts: SwarmOptions, out=sys.stdout, ports_of: Callable[[int], tupl
         stop["now"] = True
 
     previous = signal.signal(signal.SIGTERM, on_signal)
+    adsb_ticks = round(swarm.base_rate) // swarm.ctrl_ticks * swarm.ctrl_ticks   # about 1 simulated s
     socks = [link.sock for m in members for link in m.bridge.links]
     pacer = Pacer(opts.base.speedup)
     end = opts.base.duration
@@ -212,6 +232,9 @@ def run_swarm(opts: SwarmOptions, out=sys.stdout, ports_of: Callable[[int], tupl
                 continue
             swarm.step()
             reboots()
+            if opts.adsb and swarm.tick % adsb_ticks == 0:
+                for m, traffic in zip(members, traffic_of(swarm)):
+                    send_traffic(m.bridge, traffic)
     except KeyboardInterrupt:
         pass
     finally:
@@ -287,12 +310,16 @@ def add_swarm_command(sub, add_sim_options, options_of, int_range) -> None:
                    metavar="INSTANCE:KEY=VALUE[,KEY=VALUE]",
                    help="what differs for one vehicle: airframe, params (file), seed (repeatable)")
     p.add_argument("--no-collisions", action="store_true", help="vehicles pass through each other")
+    p.add_argument("--adsb", action="store_true",
+                   help="each vehicle reports the others within 2 km (the 25 nearest) as ADSB_VEHICLE once a "
+                        "simulated second, as ArduPilot's AP_ADSB does with ADSB_TYPE set")
 
     def run(args: argparse.Namespace) -> int:
         overrides: dict[int, dict[str, str]] = {}
         for instance, values in args.overrides:
             overrides.setdefault(instance, {}).update(values)
         opts = SwarmOptions(base=options_of(args), count=args.count, offset_line=args.offset_line,
-                            swarm_file=args.swarm_file, overrides=overrides, collisions=not args.no_collisions)
+                            swarm_file=args.swarm_file, overrides=overrides, collisions=not args.no_collisions,
+                            adsb=args.adsb)
         return run_swarm(opts)
     p.set_defaults(func=run)
