@@ -52,6 +52,7 @@ class SwarmOptions:
         overrides: instance -> {"airframe"|"params"|"seed": value} (``--vehicle``).
         collisions: False = vehicles pass through each other.
         adsb: each vehicle reports the others to its ground stations as ADSB_VEHICLE (``mavlink_bridge.adsb``).
+        shared_port: a udpin port on 127.0.0.1 for all vehicles, routed by target sysid (``mavlink_bridge.router``).
     """
 
     base: RunOptions = field(default_factory=RunOptions)
@@ -61,6 +62,7 @@ class SwarmOptions:
     overrides: dict[int, dict[str, str]] = field(default_factory=dict)
     collisions: bool = True
     adsb: bool = False
+    shared_port: int | None = None
 
 
 def offsets_of(opts: SwarmOptions) -> list[Offset]:
@@ -154,12 +156,14 @@ def run_swarm(opts: SwarmOptions, out=sys.stdout, ports_of: Callable[[int], tupl
     from mavlink_bridge.bridge import MavlinkBridge
     from mavlink_bridge.dialect import dialect_named
     from mavlink_bridge.links import LinkSpec
+    from mavlink_bridge.router import SharedPort
     from vfc.app.recording import served_logs, start_log
     from vfc.app.run import reboot_vehicle
 
     dialect = dialect_named("ardupilot")
     swarm, per_vehicle = build_swarm(opts)
     members: list[_Member] = []
+    shared = None if opts.shared_port is None else SharedPort(LinkSpec("udpin", "127.0.0.1", opts.shared_port))
     try:
         for sim, vopts in zip(swarm.sims, per_vehicle):
             holder: dict[str, object] = {"now": None}
@@ -167,6 +171,8 @@ def run_swarm(opts: SwarmOptions, out=sys.stdout, ports_of: Callable[[int], tupl
             bridge = MavlinkBridge(sim, links, dialect=dialect,
                                    sysid=vopts.sysid, instance=vopts.instance,
                                    log_files=served_logs(vopts, lambda h=holder: h["now"]))
+            if shared is not None:
+                bridge.links.append(shared.link_for(vopts.sysid))
             _attach(sim, bridge)
             member = _Member(vopts, bridge, holder=holder)
             members.append(member)
@@ -176,6 +182,8 @@ def run_swarm(opts: SwarmOptions, out=sys.stdout, ports_of: Callable[[int], tupl
             m.bridge.close()
             if m.logger is not None:
                 m.logger.close()
+        if shared is not None:
+            shared.close()
         raise
 
     def on_collision(c: Collision) -> None:
@@ -187,6 +195,8 @@ def run_swarm(opts: SwarmOptions, out=sys.stdout, ports_of: Callable[[int], tupl
     speed = "max" if not math.isfinite(opts.base.speedup) else f"{opts.base.speedup:g}"
     print(f"vfc: swarm of {len(members)} vehicles, one clock, speedup {speed}, collisions "
           f"{'on' if opts.collisions else 'off'}", file=out)
+    if shared is not None:
+        print(f"vfc: shared port {shared.spec.url}: every vehicle, routed by target sysid", file=out)
     for m in members:
         home = m.opts.home
         links = ", ".join(link.spec.url for link in m.bridge.links)
@@ -202,7 +212,7 @@ def run_swarm(opts: SwarmOptions, out=sys.stdout, ports_of: Callable[[int], tupl
 
     previous = signal.signal(signal.SIGTERM, on_signal)
     adsb_ticks = round(swarm.base_rate) // swarm.ctrl_ticks * swarm.ctrl_ticks   # about 1 simulated s
-    socks = [link.sock for m in members for link in m.bridge.links]
+    socks = list({link.sock.fileno(): link.sock for m in members for link in m.bridge.links}.values())
     pacer = Pacer(opts.base.speedup)
     end = opts.base.duration
 
@@ -243,6 +253,8 @@ def run_swarm(opts: SwarmOptions, out=sys.stdout, ports_of: Callable[[int], tupl
             m.bridge.close()
             if m.logger is not None:
                 m.logger.close()
+        if shared is not None:
+            shared.close()
     wall = time.monotonic() - wall0
     print(f"vfc: swarm stopped at t = {swarm.time:.1f} s ({swarm.time / max(wall, 1e-9):.1f}x real time), "
           f"{len(swarm.collisions)} collision(s)", file=out, flush=True)
@@ -310,6 +322,9 @@ def add_swarm_command(sub, add_sim_options, options_of, int_range) -> None:
                    metavar="INSTANCE:KEY=VALUE[,KEY=VALUE]",
                    help="what differs for one vehicle: airframe, params (file), seed (repeatable)")
     p.add_argument("--no-collisions", action="store_true", help="vehicles pass through each other")
+    p.add_argument("--shared-port", type=int_range("--shared-port", 1, 65535), default=None, metavar="PORT",
+                   help="also listen on udpin:127.0.0.1:PORT for every vehicle, routed by target sysid (one "
+                        "link for MAVProxy's multi-vehicle mode or QGroundControl)")
     p.add_argument("--adsb", action="store_true",
                    help="each vehicle reports the others within 2 km (the 25 nearest) as ADSB_VEHICLE once a "
                         "simulated second, as ArduPilot's AP_ADSB does with ADSB_TYPE set")
@@ -320,6 +335,6 @@ def add_swarm_command(sub, add_sim_options, options_of, int_range) -> None:
             overrides.setdefault(instance, {}).update(values)
         opts = SwarmOptions(base=options_of(args), count=args.count, offset_line=args.offset_line,
                             swarm_file=args.swarm_file, overrides=overrides, collisions=not args.no_collisions,
-                            adsb=args.adsb)
+                            adsb=args.adsb, shared_port=args.shared_port)
         return run_swarm(opts)
     p.set_defaults(func=run)
