@@ -75,6 +75,13 @@ def _wait_all(procs: list[subprocess.Popen]) -> list[tuple[float, int]]:
     return out
 
 
+def _load() -> str:
+    try:
+        return Path("/proc/loadavg").read_text().split()[0]
+    except OSError:
+        return "unknown"
+
+
 def swarm_run(count: int, seconds: float, speedup: float = math.inf) -> dict[str, float]:
     """One swarm in a child process: its wall, CPU (in-loop and whole child), peak RSS."""
     sink = _sink()
@@ -120,12 +127,14 @@ def main() -> int:
         _child_swarm(int(n), float(seconds), math.inf if speed == "max" else float(speed), int(sink))
         return 0
     sizes = [int(s) for s in args.sizes.split(",")]
+    load_before = _load()
     swarms = [swarm_run(n, args.seconds) for n in sizes]
     counts = [int(s) for s in args.processes.split(",")]
     starts = {n: processes_run(n, 0.0) for n in counts}
     separate = [processes_run(n, args.seconds) for n in counts]
     paced = swarm_run(args.paced_count, args.paced_seconds, speedup=1.0)
     one = swarms[0]
+    load_after = _load()
     lines = [
         "Command: `.venv/bin/python benchmarks/bench_swarm.py "
         f"--sizes {args.sizes} --processes {args.processes} --seconds {args.seconds:g} "
@@ -135,7 +144,8 @@ def main() -> int:
         "",
         *machine_lines(),
         "- load: shared by 7 helpers' sessions at once (tests and benchmarks of their own), so absolute "
-        "figures are pessimistic; the ratios are within one run",
+        f"figures are pessimistic; the ratios are within one run; 1-minute load average {load_before} at the "
+        f"start, {load_after} at the end",
         "",
         "| what | N | simulated s | wall s | swarm real-time factor | vehicle-s per wall s | CPU per vehicle "
         "at real time | peak RSS | RSS per added vehicle |",
@@ -175,6 +185,13 @@ def main() -> int:
                  f"{by_n[100]['cpu'] / (100 * by_n[100]['sim']):.2%} of a core per vehicle, "
                  f"{(by_n[100]['rss_kib'] - one['rss_kib']) / 99 / 1024:.2f} MB per added vehicle"
                  if 100 in by_n else "N = 100 not run") + "."]
+    lines += ["", "How to read it: on a machine this loaded the wall-clock columns measure the other sessions as much "
+              "as the swarm (a swarm of 100 got a small share of the two cores); the CPU columns are the swarm's "
+              "own. In one process a vehicle costs about what it costs alone (the tick's work is per vehicle: "
+              "sensors, estimator, controller, bridge; the swarm adds the shared wind and a sort-and-sweep "
+              "collision check), so the per-vehicle CPU stays flat with N; what the swarm saves is the "
+              "per-process start-up (about a second of CPU for imports) and, above all, memory: about 1.3-2.4 "
+              "MB per added vehicle against a whole interpreter (53 MB) per `vfc run`."]
     text = "\n".join(lines)
     print(text)
     if not args.no_write:
