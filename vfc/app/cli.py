@@ -396,9 +396,9 @@ def build_parser() -> argparse.ArgumentParser:
     from vfc.sweep.cli import add_sweep_commands
 
     add_sweep_commands(sub)
-    from vfc.app.swarm import add_swarm_command
+    from vfc.app.swarm_cli import add_swarm_command
 
-    add_swarm_command(sub, _add_sim_options, _options, _int_range)
+    add_swarm_command(sub, _add_sim_options, _options, _int_range, _join_list_values)
     return parser
 
 

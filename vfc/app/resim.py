@@ -296,49 +296,74 @@ def _tick(ns: int, base: int, rate: float) -> int:
     return round((ns - base) * rate / 1e9)
 
 
+class Feeder:
+    """A ``vfc run`` log's incoming MAVLink and link decisions, fed into a socketless bridge of the rebuilt
+    vehicle at their ticks (``feed`` before each step): the live bridge's rounds, replayed."""
+
+    def __init__(self, flight: FlightLog, sim: Simulation, opts: RunOptions) -> None:
+        base, rate = flight.time_base_ns, sim.base_rate
+        self.sim = sim
+        self.frames = flight.mavlink("in")
+        self.ticks = [_tick(ns, base, rate) for ns in flight.log_times("/mavlink/in").tolist()]
+        out_ticks = [_tick(ns, base, rate) for ns in flight.log_times("/mavlink/out").tolist()]
+        rounds = [(t, f["wall_time"]) for t, f in zip(self.ticks, self.frames)]
+        rounds += [(t, f["wall_time"]) for t, f in zip(out_ticks, flight.mavlink("out"))]
+        self.clock = ReplayClock(sim, rounds)
+        self.decisions = [(_tick(ns, base, rate), bool(_LINK.unpack(raw)[1]))
+                          for ns, raw in zip(flight.log_times(ch.LINK_TOPIC).tolist(), flight.raw(ch.LINK_TOPIC))]
+        sysid = opts.sysid if opts.sysid is not None else opts.instance + 1
+        self.bridge = MavlinkBridge(sim, [], dialect=dialect_named(getattr(opts, "flavour", "ardupilot")),
+                                    sysid=sysid, instance=opts.instance, clock=self.clock, watch_gcs_link=False)
+        self.links: dict[int, ReplayLink] = {}
+        sim.observers.append(lambda _s: self.bridge.pump())
+        self.fed = self.applied = 0
+
+    @property
+    def done(self) -> bool:
+        """Every logged frame was fed in."""
+        return self.fed == len(self.frames)
+
+    def feed(self) -> None:
+        """Feed the frames and decisions logged up to the vehicle's current tick."""
+        sim, bridge, clock = self.sim, self.bridge, self.clock
+        while self.fed < len(self.frames) and self.ticks[self.fed] <= sim.tick:
+            f = self.frames[self.fed]
+            link = self.links.get(f["link"])
+            if link is None:
+                link = self.links[f["link"]] = ReplayLink(f["link"])
+                bridge.links.append(link)
+            clock.held = f["wall_time"]
+            bridge.inject(link.peer(f["peer"]), f["data"], f["wall_time"])
+            clock.held = None
+            self.fed += 1
+        while self.applied < len(self.decisions) and self.decisions[self.applied][0] <= sim.tick:
+            bridge.set_gcs_link_lost(self.decisions[self.applied][1])
+            self.applied += 1
+
+    def reboot_note(self) -> str | None:
+        """What to say when the logged vehicle rebooted here (the re-simulation stops), else None."""
+        if not self.bridge.reboot_requested:
+            return None
+        return (f"the vehicle was rebooted (PREFLIGHT_REBOOT_SHUTDOWN) at t = {self.sim.time:.3f} s: the log ends "
+                "there and the rebooted vehicle wrote a new one; re-simulated up to the reboot")
+
+
 def _resim_run(flight: FlightLog, sim: Simulation, opts: RunOptions, check: StateCheck
                ) -> tuple[int, int, list[str]]:
     """Replay the incoming MAVLink and the link decisions of a ``vfc run`` log; (frames, decisions, notes)."""
-    base, rate = flight.time_base_ns, sim.base_rate
-    frames_in = flight.mavlink("in")
-    in_ticks = [_tick(ns, base, rate) for ns in flight.log_times("/mavlink/in").tolist()]
-    out_ticks = [_tick(ns, base, rate) for ns in flight.log_times("/mavlink/out").tolist()]
-    rounds = [(t, f["wall_time"]) for t, f in zip(in_ticks, frames_in)]
-    rounds += [(t, f["wall_time"]) for t, f in zip(out_ticks, flight.mavlink("out"))]
-    clock = ReplayClock(sim, rounds)
-    decisions = [(_tick(ns, base, rate), bool(_LINK.unpack(raw)[1]))
-                 for ns, raw in zip(flight.log_times(ch.LINK_TOPIC).tolist(), flight.raw(ch.LINK_TOPIC))]
-    sysid = opts.sysid if opts.sysid is not None else opts.instance + 1
-    bridge = MavlinkBridge(sim, [], dialect=dialect_named(getattr(opts, "flavour", "ardupilot")), sysid=sysid,
-                           instance=opts.instance, clock=clock, watch_gcs_link=False)
-    links: dict[int, ReplayLink] = {}
-    sim.observers.append(lambda _s: bridge.pump())
-    i = j = 0
+    feeder = Feeder(flight, sim, opts)
     notes: list[str] = []
     try:
-        while not (check.done and i == len(frames_in)):   # the frames logged after the last sample too
-            while i < len(frames_in) and in_ticks[i] <= sim.tick:
-                f = frames_in[i]
-                link = links.get(f["link"])
-                if link is None:
-                    link = links[f["link"]] = ReplayLink(f["link"])
-                    bridge.links.append(link)
-                clock.held = f["wall_time"]
-                bridge.inject(link.peer(f["peer"]), f["data"], f["wall_time"])
-                clock.held = None
-                i += 1
-            while j < len(decisions) and decisions[j][0] <= sim.tick:
-                bridge.set_gcs_link_lost(decisions[j][1])
-                j += 1
-            if bridge.reboot_requested:
-                notes.append(f"the vehicle was rebooted (PREFLIGHT_REBOOT_SHUTDOWN) at t = {sim.time:.3f} s: "
-                             "the log ends there and the rebooted vehicle wrote a new one; re-simulated up "
-                             "to the reboot")
+        while not (check.done and feeder.done):   # the frames logged after the last sample too
+            feeder.feed()
+            note = feeder.reboot_note()
+            if note is not None:
+                notes.append(note)
                 break
             sim.step()
     except _StopResim:
         pass
-    return i, j, notes
+    return feeder.fed, feeder.applied, notes
 
 
 def _resim_fly(sim: Simulation, opts: RunOptions, mission: Mission, check: StateCheck) -> None:

@@ -16,7 +16,6 @@ the last address it heard, would send half its commands to the wrong one).
 
 from __future__ import annotations
 
-import argparse
 import logging
 import math
 import select
@@ -30,13 +29,12 @@ from sim.environment import WindModel
 from sim.geodesy import Home, LocalTangentPlane
 from vfc.app.options import DEFAULT_HOME, RunOptions, build_simulation
 from vfc.app.pacing import Pacer
-from vfc.sitl.placement import Offset, PlacementError, offset_line, parse_offset_line, read_swarm_file, spawn_homes
+from vfc.sitl.placement import Offset, PlacementError, offset_line, read_swarm_file, spawn_homes
 from vfc.sitl.swarm import Collision, Swarm
 
 log = logging.getLogger("vfc")
 
 DEFAULT_OFFSET_LINE = (90.0, 5.0)   # bearing deg, spacing m: a line to the east, 5 m apart
-OVERRIDE_KEYS = ("airframe", "params", "seed")
 STATUS_PERIOD = 1.0                 # simulated seconds between status lines on a terminal
 
 
@@ -263,78 +261,3 @@ def run_swarm(opts: SwarmOptions, out=sys.stdout, ports_of: Callable[[int], tupl
             state = f" (incomplete: {m.logger.error})" if m.logger.error else ""
             print(f"vfc: sysid {m.opts.sysid} log {m.logger.path}{state}", file=out, flush=True)
     return 0
-
-
-# --- the command line -----------------------------------------------------------------------------------
-def _offset_line(text: str) -> tuple[float, float]:
-    try:
-        return parse_offset_line(text)
-    except PlacementError as err:
-        raise argparse.ArgumentTypeError(str(err)) from None
-
-
-def parse_vehicle_override(text: str) -> tuple[int, dict[str, str]]:
-    """``--vehicle INSTANCE:KEY=VALUE[,KEY=VALUE]`` with KEY airframe, params or seed."""
-    from sim import airframes
-
-    head, sep, rest = text.partition(":")
-    try:
-        instance = int(head)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--vehicle {text!r}: instance {head!r} is not an integer") from None
-    if not sep or not rest.strip():
-        raise argparse.ArgumentTypeError(f"--vehicle {text!r}: expected INSTANCE:KEY=VALUE[,KEY=VALUE]")
-    values: dict[str, str] = {}
-    for item in rest.split(","):
-        key, eq, value = (part.strip() for part in item.partition("="))
-        if not eq or key not in OVERRIDE_KEYS:
-            raise argparse.ArgumentTypeError(f"--vehicle {text!r}: {item!r} is not KEY=VALUE with KEY one of "
-                                             f"{', '.join(OVERRIDE_KEYS)}")
-        if key == "airframe" and value not in airframes.names():
-            raise argparse.ArgumentTypeError(f"--vehicle {text!r}: unknown airframe {value!r}; valid: "
-                                             f"{', '.join(airframes.names())}")
-        if key == "seed" and not (value.isdigit() and int(value) < 2**31):
-            raise argparse.ArgumentTypeError(f"--vehicle {text!r}: seed {value!r} is not an integer 0..2^31-1")
-        values[key] = value
-    return instance, values
-
-
-def add_swarm_command(sub, add_sim_options, options_of, int_range) -> None:
-    """Add ``vfc swarm`` to the subcommands ``sub`` with the command line's own helpers (``vfc.app.cli``, which
-    imports this module): ``add_sim_options(parser, default_speedup)`` adds the options shared with ``vfc
-    run``, ``options_of(args)`` turns them into ``RunOptions``, ``int_range(flag, lo, hi)`` parses an integer."""
-    p = sub.add_parser("swarm", help="run N vehicles in one process on one clock, each on MAVLink",
-                       description=__doc__.split("\n\n")[0].replace("``", "'"))
-    add_sim_options(p, 1.0)
-    p.add_argument("--count", type=int_range("--count", 1, 255), default=1, help="number of vehicles")
-    p.add_argument("--instance", "-I", type=int_range("--instance", 0, 254), default=0,
-                   help="first vehicle's instance (sysid instance + 1; sends to ports 14550 + 10 instance and "
-                        "14551 + 10 instance); the others follow")
-    place = p.add_mutually_exclusive_group()
-    place.add_argument("--auto-offset-line", dest="offset_line", type=_offset_line, default=DEFAULT_OFFSET_LINE,
-                       metavar="BEARING,DIST", help="vehicles on a line along compass BEARING, DIST metres apart "
-                                                    "(default 90,5)")
-    place.add_argument("--swarm", dest="swarm_file", default=None, metavar="FILE",
-                       help="per-instance INSTANCE=EAST,NORTH,UP,HEADING lines (ArduPilot's swarminit.txt)")
-    p.add_argument("--auto-sysid", action="store_true",
-                   help="sysid = instance + 1 (ArduPilot's flag; always so here)")
-    p.add_argument("--vehicle", dest="overrides", type=parse_vehicle_override, action="append", default=[],
-                   metavar="INSTANCE:KEY=VALUE[,KEY=VALUE]",
-                   help="what differs for one vehicle: airframe, params (file), seed (repeatable)")
-    p.add_argument("--no-collisions", action="store_true", help="vehicles pass through each other")
-    p.add_argument("--shared-port", type=int_range("--shared-port", 1, 65535), default=None, metavar="PORT",
-                   help="also listen on udpin:127.0.0.1:PORT for every vehicle, routed by target sysid (one "
-                        "link for MAVProxy's multi-vehicle mode or QGroundControl)")
-    p.add_argument("--adsb", action="store_true",
-                   help="each vehicle reports the others within 2 km (the 25 nearest) as ADSB_VEHICLE once a "
-                        "simulated second, as ArduPilot's AP_ADSB does with ADSB_TYPE set")
-
-    def run(args: argparse.Namespace) -> int:
-        overrides: dict[int, dict[str, str]] = {}
-        for instance, values in args.overrides:
-            overrides.setdefault(instance, {}).update(values)
-        opts = SwarmOptions(base=options_of(args), count=args.count, offset_line=args.offset_line,
-                            swarm_file=args.swarm_file, overrides=overrides, collisions=not args.no_collisions,
-                            adsb=args.adsb, shared_port=args.shared_port)
-        return run_swarm(opts)
-    p.set_defaults(func=run)
