@@ -4,9 +4,8 @@ GIVEN ``vfc swarm --count 3 --instance N --wind 3,45,1.5 --seed 4`` (gusts: the 
 with a pymavlink station on sysid N+2's port that puts it in GUIDED, arms it and takes it off to 6 m, and
 another station on sysid N+3's port that only listens (its heartbeats are logged traffic too),
 WHEN the swarm is stopped and ``vfc swarm --resim`` is given the three logs,
-THEN it exits 0 and says every logged ``/vehicle/state`` sample of every vehicle matched; a log of another
-run in place of one vehicle's is refused (exit 2, the missing sysid named); a single vehicle's ``vfc run``-
-style resim of one swarm log is not what ``--resim`` of the swarm is (documented, not tested here).
+THEN it exits 0 and says every logged ``/vehicle/state`` sample of every vehicle matched; with the log of
+another run in place of one vehicle's it refuses (exit 2: the logs are of different runs).
 """
 
 from __future__ import annotations
