@@ -35,7 +35,6 @@ from vfc.sitl.swarm import Collision, Swarm
 log = logging.getLogger("vfc")
 
 DEFAULT_OFFSET_LINE = (90.0, 5.0)   # bearing deg, spacing m: a line to the east, 5 m apart
-STATUS_PERIOD = 1.0                 # simulated seconds between status lines on a terminal
 
 
 @dataclass
