@@ -189,7 +189,9 @@ def main() -> int:
               "as the swarm (a swarm of 100 got a small share of the two cores); the CPU columns are the swarm's "
               "own. In one process a vehicle costs about what it costs alone (the tick's work is per vehicle: "
               "sensors, estimator, controller, bridge; the swarm adds the shared wind and a sort-and-sweep "
-              "collision check), so the per-vehicle CPU stays flat with N; what the swarm saves is the "
+              "collision check), so the per-vehicle CPU does not fall with N (between runs it moves with the "
+              "machine's load more than with N; the processes' figure without start-up subtracts a separately "
+              "measured start-up and is noisy to a few tenths of a percent); what the swarm saves is the "
               "per-process start-up (about a second of CPU for imports) and, above all, memory: about 1.3-2.4 "
               "MB per added vehicle against a whole interpreter (53 MB) per `vfc run`."]
     text = "\n".join(lines)
