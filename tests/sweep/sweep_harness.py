@@ -46,15 +46,19 @@ class DaskCluster:
     workers: dict[str, subprocess.Popen] = field(default_factory=dict)   # worker address -> process
 
     def stop(self) -> None:
-        for proc in [*self.workers.values(), self.scheduler]:
-            if proc.poll() is None:
-                os.killpg(proc.pid, signal.SIGTERM)
-        for proc in [*self.workers.values(), self.scheduler]:
-            try:
-                proc.wait(timeout=30)
-            except subprocess.TimeoutExpired:
-                os.killpg(proc.pid, signal.SIGKILL)
-                proc.wait()
+        """SIGTERM the workers and wait for them, then the scheduler (SIGKILL after 30 s). Workers first: a
+        worker told to stop says goodbye to its scheduler, and with the scheduler stopped beside it that
+        goodbye waited out dask's 30 s connect timeout (two workers, one after the other: 60 s)."""
+        for group in ([*self.workers.values()], [self.scheduler]):
+            for proc in group:
+                if proc.poll() is None:
+                    os.killpg(proc.pid, signal.SIGTERM)
+            for proc in group:
+                try:
+                    proc.wait(timeout=30)
+                except subprocess.TimeoutExpired:
+                    os.killpg(proc.pid, signal.SIGKILL)
+                    proc.wait()
 
 
 def _start(args: list[str], log: Path) -> subprocess.Popen:
