@@ -8,6 +8,7 @@ controller tick at or past its time and applied on the next tick.
 from __future__ import annotations
 
 import json
+import math
 
 import pytest
 from sweep_harness import HOP
@@ -54,7 +55,9 @@ def test_fault_fires_at_its_tick_and_acts_on_the_next():
 
 
 def test_fly_with_a_gps_fault_ends_by_failsafe_and_is_deterministic():
-    opts = dict(no_log=True, faults=["gps@10"])
+    """As ``vfc fly`` flies (--speedup max: RunOptions' default of 1 paced each flight at real time, 21 s
+    of wall time for nothing; the simulated time drives everything, so the flights are the same)."""
+    opts = dict(no_log=True, faults=["gps@10"], speedup=math.inf)
     a = fly_mission(str(HOP), RunOptions(**opts))
     b = fly_mission(str(HOP), RunOptions(**opts))
     assert not a.completed and a.ended_by == "failsafe"
