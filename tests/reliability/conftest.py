@@ -56,7 +56,7 @@ RELIABILITY_HEADER = ("# Reliability\n\nThe figures of the reliability tests (te
                       "each section names the tests and the command that produced it.\n")
 SECTIONS = {"hostile": "## Hostile traffic", "edges": "## Bad input at the edges"}
 INTROS = {
-    "hostile": "`VFC_RELIABILITY_MD=1 .venv/bin/pytest tests/reliability/test_fuzz.py` "
+    "hostile": "`VFC_RELIABILITY_MD=1 .venv/bin/pytest -p no:xdist tests/reliability/test_fuzz*.py` "
                "(tests/reliability/hostile.py has the corpus and the bench: a real MavlinkBridge on "
                "127.0.0.1 UDP stepped in lockstep, its clock the simulated time, as at --speedup 1).",
     "edges": "`VFC_RELIABILITY_MD=1 .venv/bin/pytest tests/reliability/test_bad_input.py`: every bad value "

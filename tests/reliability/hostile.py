@@ -455,3 +455,36 @@ def udp_drops(port: int) -> int:
         if cols[1] == want:
             return int(cols[-1])
     raise LookupError(f"no UDP socket on 127.0.0.1:{port}")
+
+
+# --- shared by the test_fuzz* files ----------------------------------------------------------------------
+SEED = 20261213
+NORMAL_RATE = 50.0                  # datagrams/s a busy ground station sends
+HOSTILE_RATE = 10 * NORMAL_RATE     # what the hostile ports send together
+HOSTILE_PORTS = 24                  # more than a link remembers (links.PEER_LIMIT = 16): peers churn
+FLOOD_TYPES = ("HEARTBEAT", "PARAM_REQUEST_LIST", "PARAM_SET", "MISSION_REQUEST_LIST", "MISSION_COUNT",
+               "MISSION_ITEM_INT", "COMMAND_LONG", "COMMAND_INT", "SET_POSITION_TARGET_LOCAL_NED",
+               "SET_POSITION_TARGET_GLOBAL_INT", "MANUAL_CONTROL", "RC_CHANNELS_OVERRIDE", "TIMESYNC",
+               "SET_MODE")
+HOLD_TOLERANCE = 0.5                # m: true position against the quiet twin, or the hold point
+RATE_TOLERANCE = 0.10               # relative
+PROCESS_DATAGRAMS = 10_000          # what test_fuzz_vfc_run.py sends to a real ``vfc run``
+
+
+def vehicle_commands(bench: Bench) -> tuple[int, ...]:
+    """The MAV_CMDs the bench's vehicle handles."""
+    return tuple(sorted(bench.bridge.commands.handlers))
+
+
+def bench_corpus(bench: Bench, seed: int, hold: bool = True) -> HostileCorpus:
+    """A corpus aimed at the bench's vehicle: its ids, its commands, its parameter names."""
+    return HostileCorpus(np.random.default_rng(seed), bench.bridge.sysid, bench.bridge.compid,
+                         vehicle_commands(bench), tuple(bench.sim.params.names()), hold)
+
+
+def rss_kib(pid: int | str = "self") -> int:
+    """Resident memory of a process [KiB] (/proc/PID/status VmRSS)."""
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1])
+    return 0
