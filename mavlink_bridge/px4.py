@@ -17,11 +17,10 @@
   AUTO.MISSION and arms. Speeds asked for (DO_CHANGE_SPEED ground speed, DO_REPOSITION, velocity
   setpoints) are capped at MPC_XY_VEL_MAX.
 * OFFBOARD. Setpoints fly the vehicle only in OFFBOARD, and OFFBOARD is entered only while they already
-  stream (one within the last 0.5 s: above 2 Hz). Once the stream falls below 2 Hz for COM_OF_LOSS_T
-  seconds the vehicle leaves OFFBOARD with the COM_OBL_RC_ACT action. Setpoints and their loss count wall
-  time, as the ground-station link does: clients stream on wall time, at any ``--speedup``.
-* Pilot input (MANUAL_CONTROL, RC override), once heard, silent for COM_RC_LOSS_T (wall time) while flying
-  in a manual mode (MANUAL, ALTCTL, POSCTL): the NAV_RCL_ACT action.
+  stream (one within the last 0.5 s: above 2 Hz). The bridge tells the vehicle when setpoints and pilot
+  input arrive and its wall clock (``Vehicle.setpoint_heard``, ``pilot_heard``, ``link_round``): clients
+  stream on wall time, at any ``--speedup``. What happens when they stop (COM_OF_LOSS_T / COM_OBL_RC_ACT,
+  COM_RC_LOSS_T / NAV_RCL_ACT) is the vehicle's PX4 failsafe table, ``vfc.failsafe.px4``.
 * Missions are numbered from their first real item (no home item). A mission started on the ground without
   a takeoff item takes off to MIS_TAKEOFF_ALT first; one uploaded while in AUTO.MISSION is flown at once.
   MISSION_ITEM_REACHED reports every item as it is passed (the DO items after a waypoint with it; the last
@@ -60,20 +59,18 @@ from vfc.mission.executor import CONDITION_COMMANDS, NAV_COMMANDS, MissionState
 from vfc.mission.feasibility import first_waypoint_too_far
 from vfc.mission.items import Cmd
 from vfc.orbit import OrbitRequest, OrbitYaw
-from vfc.types import POSITION_MODES, CommandResult, Event, Mode, Result, Severity, VehicleStatus
+from vfc.types import POSITION_MODES, CommandResult, Event, Mode, Result, VehicleStatus
 
 if TYPE_CHECKING:
     from mavlink_bridge.bridge import MavlinkBridge
     from mavlink_bridge.commands import Command
     from mavlink_bridge.links import Peer
 
-STREAM_PERIOD = 0.5          # s of wall time: setpoints (pilot input) closer than this are a stream (> 2 Hz)
 REACHED_REPEATS = 10         # MISSION_ITEM_REACHED is sent this many more times, once a second (PX4)
 SLOW_PERIOD_US = 1_000_000   # us of simulated time between the repeats and the CURRENT_MODE report
 WATCH_RATE = 50.0            # Hz of simulated time the watches run at (the navigation rate)
 NO_MISSION_TOTAL = 65535     # MISSION_CURRENT.total without a mission (PX4: UINT16_MAX)
 RELATIVE_FRAMES = frozenset({mav.MAV_FRAME_GLOBAL_RELATIVE_ALT, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT})
-MANUAL_MODES = frozenset({Mode.STABILIZE, Mode.ALT_HOLD, Mode.LOITER, Mode.POSHOLD})
 PREVENTS_ARMING = frozenset({PX4_AUTO_TAKEOFF, PX4_AUTO_LAND, PX4_AUTO_RTL})   # PX4's modePreventsArming
 
 # MAV_CMD_INJECT_FAILURE (FAILURE_UNIT, FAILURE_TYPE) -> the simulator's SIM_* settings (vfc.sitl) that are
@@ -87,14 +84,6 @@ _FAILURES: dict[tuple[int, int], Callable[[int], dict[str, float]]] = {
     (mav.FAILURE_UNIT_SYSTEM_MOTOR, mav.FAILURE_TYPE_OK): lambda i: {"SIM_ENGINE_FAIL": -1, "SIM_ENGINE_MUL": 1.0},
 }
 MOTORS = 4
-
-# COM_OBL_RC_ACT value -> failsafe action.
-OFFBOARD_LOSS_ACTIONS = {0: "position", 1: "altitude", 2: "stabilized", 3: "return", 4: "land", 5: "hold",
-                         6: "terminate", 7: "disarm"}
-# NAV_RCL_ACT value -> failsafe action (4 is not a PX4 value: nothing).
-PILOT_LOSS_ACTIONS = {0: "none", 1: "hold", 2: "return", 3: "land", 5: "terminate", 6: "lockdown"}
-_ACTION_MODES = {"position": Mode.LOITER, "altitude": Mode.ALT_HOLD, "stabilized": Mode.STABILIZE,
-                 "return": Mode.RTL, "land": Mode.LAND, "hold": Mode.GUIDED}
 
 
 def _result(result: Result, reason: str = "") -> CommandResult:
@@ -112,12 +101,7 @@ class Px4Flavour(Flavour):
 
     def __init__(self, bridge: MavlinkBridge) -> None:
         super().__init__(bridge)
-        self.offboard = False                        # OFFBOARD: setpoints fly the vehicle (in GUIDED)
         self.requested: tuple[int, Mode] | None = None   # the PX4 mode last entered and the mode flying it
-        self.last_setpoint = -math.inf               # wall time of the latest setpoint
-        self._setpoints_lost_at: float | None = None
-        self.last_pilot: float | None = None         # wall time of the latest pilot input (None: never heard)
-        self._pilot_lost = False
         self.reached = -1                            # the wire seq last reported reached
         self._reached_repeats = REACHED_REPEATS
         self.finished = False                        # the mission has ended (PX4's mission_result.finished)
@@ -132,12 +116,19 @@ class Px4Flavour(Flavour):
         self._back_pending = False                   # the return after a disarm waits for its mode to allow it
         self._watch_ticks = 1
 
+    @property
+    def offboard(self) -> bool:
+        """OFFBOARD: setpoints fly the vehicle (in GUIDED); the vehicle keeps it (its failsafes end it)."""
+        return self.vehicle.offboard
+
+    @offboard.setter
+    def offboard(self, on: bool) -> None:
+        self.vehicle.set_offboard(on)
+
     # --- wiring ------------------------------------------------------------------------------------------
     def attach(self) -> None:
-        """A PX4 mission takes off by itself when it has no takeoff item, so does OFFBOARD on a position
-        setpoint above the vehicle; a new vehicle boots into Hold."""
-        self.vehicle.fc.mission_runner.takeoff_if_missing = True
-        self.vehicle.fc.takeoff_on_setpoint = True   # OFFBOARD takes off on a setpoint above the vehicle
+        """A new vehicle boots into Hold. (The vehicle knows its flavour: a PX4 mission without a takeoff
+        item and OFFBOARD on a setpoint above the vehicle take off by themselves.)"""
         self._watch_ticks = max(1, round(self.bridge.sim.base_rate / WATCH_RATE))
         self._booted = False
         self.offboard = False
@@ -239,7 +230,7 @@ class Px4Flavour(Flavour):
         if mode is None:
             return super().set_mode(custom)
         fc = self.vehicle.fc
-        if custom == PX4_OFFBOARD and not self._streaming(self.bridge._now):
+        if custom == PX4_OFFBOARD and not self.vehicle.setpoints_streaming(self.bridge._now):
             why = "no setpoint stream: OFFBOARD is entered only while setpoints arrive above 2 Hz"
             self.bridge.statustext(mav.MAV_SEVERITY_WARNING, f"Mode change to OFFBOARD refused: {why}")
             return _result(Result.TEMPORARILY_REJECTED, why)
@@ -262,9 +253,6 @@ class Px4Flavour(Flavour):
         if custom not in PREVENTS_ARMING:
             self._after_disarm = custom
         return r
-
-    def _streaming(self, now: float) -> bool:
-        return now - self.last_setpoint <= STREAM_PERIOD
 
     def _standard_mode(self, custom: int) -> int:
         return self.bridge.dialect.standard_modes.get(custom, mav.MAV_STANDARD_MODE_NON_STANDARD)
@@ -427,12 +415,12 @@ class Px4Flavour(Flavour):
     # --- setpoints and pilot input ----------------------------------------------------------------------
     def accept_setpoint(self, now: float) -> bool:
         """Every setpoint counts for the stream; it is flown only in OFFBOARD."""
-        self.last_setpoint = now
+        self.vehicle.setpoint_heard(now)
         return self.offboard and self.vehicle.fc.mode is Mode.GUIDED
 
     def pilot_input(self, now: float) -> None:
-        """Pilot input heard (for NAV_RCL_ACT)."""
-        self.last_pilot = now
+        """Pilot input heard (for NAV_RCL_ACT, ``vfc.failsafe.px4``)."""
+        self.vehicle.pilot_heard(now)
 
     def limit_velocity(self, velocity: tuple[float, float, float]) -> tuple[float, float, float]:
         """The horizontal part capped at MPC_XY_VEL_MAX."""
@@ -442,41 +430,6 @@ class Px4Flavour(Flavour):
             return velocity
         k = cap / speed
         return (velocity[0] * k, velocity[1] * k, velocity[2])
-
-    def _failsafe(self, why: str, action: str) -> None:
-        """Take a PX4 failsafe action, announced as an event with its reason."""
-        fc = self.vehicle.fc
-        fc.emit(Severity.CRITICAL, f"Failsafe: {why}: {action}", "failsafe")
-        self.offboard = False
-        self.requested = None
-        if action in ("terminate", "disarm", "lockdown"):
-            fc.disarm(force=True, reason=why)
-        elif action == "hold" and fc.mode is Mode.GUIDED:
-            fc.hold_position_here()
-        elif action in _ACTION_MODES and not fc.set_mode(_ACTION_MODES[action], why).ok:
-            fc.set_mode(Mode.LAND, why)   # no position for the mode asked for: land
-
-    def _watch_setpoints(self, now: float) -> None:
-        if not self.offboard or self._streaming(now):
-            self._setpoints_lost_at = None
-            return
-        if self._setpoints_lost_at is None:
-            self._setpoints_lost_at = self.last_setpoint + STREAM_PERIOD
-        if now - self._setpoints_lost_at >= self._param("COM_OF_LOSS_T"):
-            action = OFFBOARD_LOSS_ACTIONS.get(int(self._param("COM_OBL_RC_ACT")), "position")
-            self._failsafe("offboard setpoints lost", action)
-
-    def _watch_pilot(self, now: float) -> None:
-        fc = self.vehicle.fc
-        if self.last_pilot is None or now - self.last_pilot <= self._param("COM_RC_LOSS_T"):
-            self._pilot_lost = False
-            return
-        if self._pilot_lost or not fc.armed or fc.landed or fc.mode not in MANUAL_MODES:
-            return
-        self._pilot_lost = True
-        action = PILOT_LOSS_ACTIONS.get(int(self._param("NAV_RCL_ACT")), "none")
-        if action != "none":
-            self._failsafe("manual control lost", action)
 
     # --- missions ------------------------------------------------------------------------------------------
     def _report_reached(self, seq: int) -> None:
@@ -576,6 +529,7 @@ class Px4Flavour(Flavour):
         """Keep the reported mode true, boot into Hold, watch the setpoint and pilot streams, end missions at
         their RTL item, and send the slow repeats (reached item, mission current, current mode). At WATCH_RATE
         (on the tick count, so a re-run decides at the same ticks)."""
+        self.vehicle.link_round(now)   # the link's wall clock for the vehicle's PX4 link failsafes
         if self.bridge.sim.tick % self._watch_ticks:
             return
         fc = self.vehicle.fc
@@ -590,8 +544,6 @@ class Px4Flavour(Flavour):
                 fc.est.position_ok or PX4_ACCEPTED[self._after_disarm] not in POSITION_MODES))):
             self._back_after_disarm()
         self._was_armed = fc.armed
-        self._watch_setpoints(now)
-        self._watch_pilot(now)
         self._watch_mission()
         custom = self._custom(fc.mode)
         if custom != self._reported_mode:

@@ -19,13 +19,13 @@ from collections import deque
 from collections.abc import Callable
 
 from sim.geodesy import Home, LocalTangentPlane
-from vfc import failsafe
 from vfc.config import ControlConfig
 from vfc.control import fastpath
 from vfc.control.allocation import Allocator
 from vfc.control.attitude import attitude_torques, euler_rates
 from vfc.control.model import VehicleModel
 from vfc.control.position import PositionController, altitude_thrust
+from vfc.failsafe import FailsafeSettings, policy_for, react
 from vfc.guidance import Guidance
 from vfc.mission.items import Fence, Mission
 from vfc.params import ParamRegistry
@@ -36,6 +36,7 @@ from vfc.types import (
     AttitudeTarget,
     CommandResult,
     Event,
+    Flavour,
     LandedState,
     Mode,
     NavEstimate,
@@ -64,14 +65,17 @@ class FlightController:
         home: the boot home (the local origin): latitude, longitude [deg], altitude AMSL [m].
         attitude_rate: attitude loop rate [Hz].
         navigation_rate: navigation loop rate [Hz].
+        flavour: whose failsafes (``vfc.failsafe.TABLES``) and habits the vehicle has.
     """
 
     def __init__(self, model: VehicleModel, params: ParamRegistry, home: Home,
-                 attitude_rate: float = 400.0, navigation_rate: float = 50.0) -> None:
+                 attitude_rate: float = 400.0, navigation_rate: float = 50.0,
+                 flavour: Flavour = Flavour.ARDUPILOT) -> None:
         from vfc import modes  # the mode table refers back to this class
 
         self.model = model
         self.params = params
+        self.flavour = Flavour(flavour)
         self.origin = home
         self.ltp = LocalTangentPlane(home)
         self.home_geo = (home.lat_deg, home.lon_deg, home.alt_m)
@@ -96,7 +100,7 @@ class FlightController:
         self.takeoff_alt = 0.0
         # A GUIDED position target above the ground takes off towards it (PX4's OFFBOARD); ArduCopter
         # needs a takeoff first.
-        self.takeoff_on_setpoint = False
+        self.takeoff_on_setpoint = self.flavour is Flavour.PX4
         self.pilot: Sticks | None = None
         self.pilot_time = -math.inf
         self.rc = RcInput()   # RC_CHANNELS_OVERRIDE channels and the FLTMODE_CH mode switch
@@ -106,9 +110,13 @@ class FlightController:
         self.listeners: list[Callable[[Event], None]] = []
         self.mission = Mission(items=(), home=None)
         self.mission_runner = modes.MissionRunner(self)
+        # PX4 takes off first when a mission started on the ground has no takeoff item.
+        self.mission_runner.takeoff_if_missing = self.flavour is Flavour.PX4
         self.failsafes: set[str] = set()
         self.fence: Fence | None = None     # inclusion/exclusion zones (FENCE_TYPE bit 4)
-        self.battery_monitor = failsafe.BatteryMonitor()
+        self.failsafe_policy = policy_for(self.flavour)
+        self._failsafe_settings = FailsafeSettings.from_params(params)
+        self.link = react.LinkState()       # what the MAVLink link reports (setpoints, pilot input, OFFBOARD)
         self.battery = (0.0, 0.0, 0.0, 1.0)  # voltage [V], current [A], consumed [mAh], remaining [0, 1]
         self.gps_fix = True
         self.gcs_last_heartbeat: float | None = None
@@ -211,13 +219,14 @@ class FlightController:
             out.append(f"mode {self.mode.value} requires position")
         if not self.landed:
             out.append("not landed")
-        if enabled(ARMING_CHECK_BATTERY) and int(self.params["BATT_MONITOR"]):
+        batt = self.failsafe_settings().battery
+        if enabled(ARMING_CHECK_BATTERY) and batt.monitor:
             volt, _, consumed, _ = self.battery
-            arm_volt = self.params["BATT_ARM_VOLT"] or self.params["BATT_LOW_VOLT"]
+            arm_volt = batt.arm_volt or batt.low_volt
             if arm_volt > 0 and volt < arm_volt:
                 out.append(f"battery {volt:.2f} V below {arm_volt:.2f} V")
-            low_mah = self.params["BATT_LOW_MAH"]
-            if low_mah > 0 and self.params["BATT_CAPACITY"] - consumed < low_mah:
+            low_mah = batt.low_mah
+            if low_mah > 0 and batt.capacity_mah - consumed < low_mah:
                 out.append("battery capacity below BATT_LOW_MAH")
         if self.crashed:
             out.append("crash detected; reboot to clear")
@@ -485,10 +494,16 @@ class FlightController:
             self._crash_timer = 0.0
         return self._crash_timer >= CRASH_TIME
 
+    def failsafe_settings(self) -> FailsafeSettings:
+        """The failsafe, battery and fence settings, rebuilt when a parameter changed."""
+        if self._failsafe_settings.version != self.params.version:
+            self._failsafe_settings = FailsafeSettings.from_params(self.params)
+        return self._failsafe_settings
+
     def failsafe_update(self, time: float, dt: float) -> None:
-        """Failsafe checks (see ``vfc.failsafe``)."""
+        """Failsafe checks: the flavour's table (``vfc.failsafe``)."""
         self.time = time
-        failsafe.check_all(self, dt)
+        react.run(self, self.failsafe_policy, self.failsafe_settings(), dt)
 
     # --- missions ---------------------------------------------------------------------------------------
     def set_mission(self, mission: Mission) -> CommandResult:

@@ -21,6 +21,13 @@ class Mode(enum.Enum):
     BRAKE = "BRAKE"           # stop as fast as possible and hold
 
 
+class Flavour(enum.StrEnum):
+    """Whose flight policy the vehicle follows (``--flavour``): ArduCopter's or PX4's failsafes and habits."""
+
+    ARDUPILOT = "ardupilot"
+    PX4 = "px4"
+
+
 # Modes that need a position estimate (GPS).
 POSITION_MODES = frozenset({Mode.AUTO, Mode.GUIDED, Mode.LOITER, Mode.RTL, Mode.POSHOLD, Mode.BRAKE})
 # Modes the vehicle may be armed in (ArduCopter refuses RTL, LAND and AUTO without its options).

@@ -12,6 +12,7 @@ from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 from vfc import modes
+from vfc.failsafe.px4 import STREAM_PERIOD
 from vfc.mission.items import Mission
 from vfc.mission.validate import MissionLimits, MissionRejected, validate_mission
 from vfc.orbit import OrbitRequest, clamp_request
@@ -68,6 +69,32 @@ class Vehicle:
             target_euler=(t.roll, t.pitch, t.yaw), target_thrust=t.thrust,
             rotor_commands=fc.rotor_commands, failsafes=tuple(sorted(fc.failsafes)), gps_fix=fc.gps_fix,
             prearm_ok=not fc.prearm_failures(), crashed=fc.crashed, wp_distance=wp_dist, xtrack_error=xtrack)
+
+    # --- the MAVLink link (its wall clock; the PX4 link failsafes of vfc.failsafe.px4 count it) ----------
+    def link_round(self, now: float) -> None:
+        """The link's wall clock [s] at a bridge round."""
+        self.fc.link.time = now
+
+    def setpoint_heard(self, now: float) -> None:
+        """A position, velocity or attitude setpoint arrived at wall time ``now`` (flown or not)."""
+        self.fc.link.last_setpoint = now
+
+    def pilot_heard(self, now: float) -> None:
+        """Pilot input (MANUAL_CONTROL, RC override) arrived at wall time ``now``."""
+        self.fc.link.last_pilot = now
+
+    def setpoints_streaming(self, now: float) -> bool:
+        """Setpoints arrive above 2 Hz at wall time ``now`` (PX4 enters OFFBOARD only then)."""
+        return now - self.fc.link.last_setpoint <= STREAM_PERIOD
+
+    @property
+    def offboard(self) -> bool:
+        """Setpoints fly the vehicle (PX4's OFFBOARD, in GUIDED)."""
+        return self.fc.link.offboard
+
+    def set_offboard(self, on: bool) -> None:
+        """Enter (True) or leave OFFBOARD: whether setpoints fly the vehicle."""
+        self.fc.link.offboard = on
 
     # --- commands ----------------------------------------------------------------------------------------
     def arm(self, force: bool = False) -> CommandResult:

@@ -12,6 +12,7 @@ from vfc.mission.geo import heading_from_compass_deg
 from vfc.params import ParamRegistry, apply_parm
 from vfc.sitl import SimConfig, Simulation, parameter_specs
 from vfc.sitl.faults import FaultSchedule, parse_fault
+from vfc.types import Flavour
 
 log = logging.getLogger("vfc")
 
@@ -67,7 +68,7 @@ def build_simulation(opts: RunOptions, home_override: tuple[float, float, float]
     for name, value in opts.extra_params.items():
         params.set(name, value)
     config = SimConfig(airframe=opts.airframe, home=Home(lat, lon, alt), seed=opts.seed, wind=wind,
-                       start_yaw=heading_from_compass_deg(heading))
+                       start_yaw=heading_from_compass_deg(heading), flavour=Flavour(opts.flavour))
     sim = Simulation(config, params)
     if opts.faults:   # parsed before the flight, so a bad one fails at once
         sim.observers.append(FaultSchedule([parse_fault(text) for text in opts.faults]))

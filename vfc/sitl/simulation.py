@@ -28,6 +28,7 @@ from vfc.estimator import Estimator, TruthEstimator
 from vfc.flight_controller import FlightController
 from vfc.params import ParamRegistry, ParamSpec, ParamType
 from vfc.scheduler import Scheduler, ticks_per_run
+from vfc.types import Flavour
 from vfc.vehicle import Vehicle
 
 
@@ -90,6 +91,7 @@ class SimConfig:
         start_yaw: initial heading, ENU [rad] (0 = east).
         params: parameter values to set before start (name -> value).
         battery_soc: initial battery state of charge, 0..1.
+        flavour: whose flight policy the controller follows (``vfc.types.Flavour``: failsafe table, habits).
     """
 
     airframe: str = "luukkonen2011"
@@ -105,6 +107,7 @@ class SimConfig:
     start_yaw: float = math.pi / 2
     params: dict[str, float] = field(default_factory=dict)
     battery_soc: float = 1.0
+    flavour: Flavour = Flavour.ARDUPILOT
 
 
 class Simulation:
@@ -129,7 +132,7 @@ class Simulation:
         self.truth_estimator = TruthEstimator(self.quad)
         model = VehicleModel.from_airframe(self.airframe, env.gravity)
         self.fc = FlightController(model, self.params, config.home, config.attitude_rate,
-                                   config.navigation_rate)
+                                   config.navigation_rate, Flavour(config.flavour))
         b = self.battery
         self.fc.set_battery(b.voltage, b.current, b.consumed_mah, b.state_of_charge)
         self.vehicle = Vehicle(self)
