@@ -11,7 +11,18 @@ from dataclasses import replace
 import pytest
 
 from vfc import param_specs
-from vfc.failsafe import TABLES, Action, Failsafe, FailsafePolicy, FailsafeSettings, Inputs, Px4Action, arducopter, px4
+from vfc.failsafe import (
+    LINK_TABLES,
+    TABLES,
+    Action,
+    Failsafe,
+    FailsafePolicy,
+    FailsafeSettings,
+    Inputs,
+    Px4Action,
+    arducopter,
+    px4,
+)
 from vfc.failsafe.policy import Change
 from vfc.failsafe.settings import BatterySettings, FenceSettings
 from vfc.params import ParamRegistry
@@ -32,16 +43,16 @@ def one(row) -> FailsafePolicy:
 
 # --- the framework ----------------------------------------------------------------------------------------------
 def test_tables_by_flavour():
-    """ArduPilot flies ArduCopter's table; PX4 the same rows, then its two link rows."""
-    assert TABLES[Flavour.ARDUPILOT] == arducopter.TABLE
-    assert TABLES[Flavour.PX4] == (*arducopter.TABLE, px4.OFFBOARD_LOSS, px4.PILOT_LOSS)
+    """ArduPilot flies ArduCopter's table; PX4 the same rows, and its two link rows at the navigation rate."""
+    assert TABLES[Flavour.ARDUPILOT] == arducopter.TABLE == TABLES[Flavour.PX4]
+    assert LINK_TABLES[Flavour.ARDUPILOT] == () and LINK_TABLES[Flavour.PX4] == (px4.OFFBOARD_LOSS, px4.PILOT_LOSS)
     assert [r.failsafe for r in arducopter.TABLE] == [
         Failsafe.CRASH, Failsafe.GPS, Failsafe.BARO, Failsafe.BATTERY_CRITICAL, Failsafe.BATTERY_LOW,
         Failsafe.FENCE, Failsafe.GCS]
 
 
 def test_nothing_happens_when_all_is_well():
-    p = FailsafePolicy(TABLES[Flavour.PX4])
+    p = FailsafePolicy(TABLES[Flavour.PX4] + LINK_TABLES[Flavour.PX4])
     assert tick(p, FLYING) == [] and p.active == set()
 
 

@@ -1,6 +1,7 @@
-"""PX4's failsafes as a table (``vfc.failsafe.policy``): ArduCopter's rows over the same vehicle (PX4's
-NAV_DLL_ACT and COM_DL_LOSS_T are aliases of FS_GCS_ENABLE and FS_GCS_TIMEOUT, ``mavlink_bridge.dialect``),
-then PX4's own link rows.
+"""PX4's failsafes as tables (``vfc.failsafe.policy``): ArduCopter's rows over the same vehicle at the
+failsafe rate (PX4's NAV_DLL_ACT and COM_DL_LOSS_T are aliases of FS_GCS_ENABLE and FS_GCS_TIMEOUT,
+``mavlink_bridge.dialect``), and PX4's own link rows at the navigation rate (50 Hz: a setpoint stream's
+loss is found within 20 ms, as PX4's commander, which runs faster than ArduCopter's 10 Hz failsafes).
 
 Sources (PX4/PX4-Autopilot v1.14-1.15): src/modules/commander/failsafe/failsafe.cpp (``checkStateAndMode``:
 ``offboard_control_signal_lost`` -> COM_OBL_RC_ACT, ``manual_control_signal_lost`` in a mode that needs the
@@ -11,7 +12,6 @@ link's wall time: clients stream on wall time, at any ``--speedup``.
 
 | row           | condition                                              | delay | action         | clear  |
 |---------------|--------------------------------------------------------|-------|----------------|--------|
-| (ArduCopter's rows: ``vfc.failsafe.arducopter``)                                                          |
 | offboard_loss | in OFFBOARD, no setpoint for 0.5 s + COM_OF_LOSS_T     | 0     | COM_OBL_RC_ACT | silent |
 | pilot_loss    | pilot heard once, silent COM_RC_LOSS_T, flying in a manual mode | 0 | NAV_RCL_ACT | silent |
 
@@ -77,4 +77,5 @@ PILOT_LOSS = Row(Failsafe.PILOT_LOSS, condition=pilot_lost,
                  action=_pilot_action, text=_pilot_text, reason=lambda i, s: "manual control lost",
                  reported=False)
 
-TABLE: tuple[Row, ...] = (*arducopter.TABLE, OFFBOARD_LOSS, PILOT_LOSS)
+TABLE: tuple[Row, ...] = arducopter.TABLE            # at the failsafe rate (10 Hz)
+LINK_TABLE: tuple[Row, ...] = (OFFBOARD_LOSS, PILOT_LOSS)   # at the navigation rate (50 Hz)
