@@ -4,8 +4,8 @@
 (PX4 v1.14-1.15: Commander, Navigator and the MAVLink mission manager):
 
 * Modes. Each PX4 mode is flown by one vehicle mode (``dialect.PX4_ACCEPTED``); GUIDED is reported as
-  AUTO.TAKEOFF while it takes off, OFFBOARD while setpoints fly it, AUTO.LOITER (Hold) otherwise. The
-  vehicle boots into Hold once it has a position, as PX4 without a pilot's radio does. DO_SET_MODE carries
+  AUTO.TAKEOFF while it takes off, OFFBOARD while setpoints fly it, AUTO.LOITER (Hold) otherwise. (The
+  vehicle boots into Hold by itself: ``vfc.px4_policy``.) DO_SET_MODE carries
   the main mode in param2 and the sub mode in param3; DO_SET_STANDARD_MODE and AVAILABLE_MODES /
   CURRENT_MODE speak MAVLink's standard modes. A disarm returns to the mode last chosen that allows arming
   (not Takeoff, Land or Return), as PX4's user mode intention.
@@ -21,13 +21,14 @@
   input arrive and its wall clock (``Vehicle.setpoint_heard``, ``pilot_heard``, ``link_round``): clients
   stream on wall time, at any ``--speedup``. What happens when they stop (COM_OF_LOSS_T / COM_OBL_RC_ACT,
   COM_RC_LOSS_T / NAV_RCL_ACT) is the vehicle's PX4 failsafe table, ``vfc.failsafe.px4``.
-* Missions are numbered from their first real item (no home item). A mission started on the ground without
-  a takeoff item takes off to MIS_TAKEOFF_ALT first; one uploaded while in AUTO.MISSION is flown at once.
-  MISSION_ITEM_REACHED reports every item as it is passed (the DO items after a waypoint with it; the last
-  item when the mission ends), repeated once a second up to ten times, as PX4's mission manager does; a
-  RETURN_TO_LAUNCH item ends the mission and switches to AUTO.RTL (it is never reported reached: MAVSDK
+* Missions are numbered from their first real item (no home item). MISSION_ITEM_REACHED reports every item
+  as it is passed (the DO items after a waypoint with it; the last item when the mission ends), repeated
+  once a second up to ten times, as PX4's mission manager does; a mission the vehicle ended at its
+  RETURN_TO_LAUNCH item (event ``mission_end``) is finished, that item never reported reached (MAVSDK
   counts on that). MISSION_CURRENT carries PX4's total (UINT16_MAX without a mission), mission state and
-  mission mode.
+  mission mode. The vehicle's PX4 texts (first waypoint too far, Mission refused) end in a tab, as PX4's.
+  (Taking off first without a takeoff item, flying a mission uploaded in AUTO.MISSION, the feasibility
+  check and the RTL item are the vehicle's: ``vfc.px4_policy``.)
 
 Decisions are applied at a tick boundary (``pump``) and recorded as events with their reason.
 """
@@ -56,7 +57,6 @@ from mavlink_bridge.dialect import (
     px4_custom_mode,
 )
 from vfc.mission.executor import CONDITION_COMMANDS, NAV_COMMANDS, MissionState
-from vfc.mission.feasibility import first_waypoint_too_far
 from vfc.mission.items import Cmd
 from vfc.orbit import OrbitRequest, OrbitYaw
 from vfc.types import POSITION_MODES, CommandResult, Event, Mode, Result, VehicleStatus
@@ -72,6 +72,7 @@ WATCH_RATE = 50.0            # Hz of simulated time the watches run at (the navi
 NO_MISSION_TOTAL = 65535     # MISSION_CURRENT.total without a mission (PX4: UINT16_MAX)
 RELATIVE_FRAMES = frozenset({mav.MAV_FRAME_GLOBAL_RELATIVE_ALT, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT})
 PREVENTS_ARMING = frozenset({PX4_AUTO_TAKEOFF, PX4_AUTO_LAND, PX4_AUTO_RTL})   # PX4's modePreventsArming
+PX4_TEXTS = frozenset({"feasibility", "mode_rejected"})   # event kinds said as PX4 says them
 
 # MAV_CMD_INJECT_FAILURE (FAILURE_UNIT, FAILURE_TYPE) -> the simulator's SIM_* settings (vfc.sitl) that are
 # that failure; instance (param3) is the motor, 1-based, for SYSTEM_MOTOR.
@@ -105,10 +106,8 @@ class Px4Flavour(Flavour):
         self.reached = -1                            # the wire seq last reported reached
         self._reached_repeats = REACHED_REPEATS
         self.finished = False                        # the mission has ended (PX4's mission_result.finished)
-        self._mission = None
-        self.infeasible: str | None = None           # why the mission cannot be flown (None: it can)
+        self._mission = None                         # the mission the reports above are of
         self._next_slow_us = 0
-        self._booted = False                         # the boot-time switch to Hold is done (or not wanted)
         self._reported_mode: int | None = None
         self._current_seq: int | None = None
         self._after_disarm = PX4_AUTO_LOITER         # the mode a disarm returns to (PX4's user intention)
@@ -127,10 +126,9 @@ class Px4Flavour(Flavour):
 
     # --- wiring ------------------------------------------------------------------------------------------
     def attach(self) -> None:
-        """A new vehicle boots into Hold. (The vehicle knows its flavour: a PX4 mission without a takeoff
-        item and OFFBOARD on a setpoint above the vehicle take off by themselves.)"""
+        """A (new) vehicle: nothing reported yet. (The vehicle knows its flavour: it boots into Hold, a
+        mission without a takeoff item and OFFBOARD on a setpoint above the vehicle take off by themselves.)"""
         self._watch_ticks = max(1, round(self.bridge.sim.base_rate / WATCH_RATE))
-        self._booted = False
         self.offboard = False
         self.requested = None
         self._mission = None
@@ -237,10 +235,7 @@ class Px4Flavour(Flavour):
         if custom == PX4_AUTO_TAKEOFF:
             return self._takeoff(self._takeoff_default())
         if custom == PX4_AUTO_MISSION:
-            self._new_mission()               # one uploaded since the last round is checked first
-        if custom == PX4_AUTO_MISSION and self.infeasible:   # Commander::printRejectMode
-            self.bridge.statustext(mav.MAV_SEVERITY_CRITICAL, "Switching to Mission is currently not available\t")
-            return _result(Result.TEMPORARILY_REJECTED)   # no reason: PX4's two texts have said it
+            self._note_mission()              # one uploaded since the last round: nothing reported reached
         was_offboard = self.offboard or self._custom(fc.mode) == PX4_POSCTL_ORBIT
         r = self.vehicle.set_mode(mode)
         if not r.ok:
@@ -249,7 +244,6 @@ class Px4Flavour(Flavour):
             fc.hold_position_here()   # Hold after OFFBOARD or Orbit: stop here, not at the last setpoint
         self.offboard = custom == PX4_OFFBOARD
         self.requested = (custom, mode)
-        self._booted = True
         if custom not in PREVENTS_ARMING:
             self._after_disarm = custom
         return r
@@ -392,7 +386,6 @@ class Px4Flavour(Flavour):
         r = v.orbit(req, self._param("MC_ORBIT_RAD_MAX"))
         if r.ok:
             self.requested = None
-            self._booted = True
         return r
 
     def _cmd_inject_failure(self, c: Command) -> CommandResult:
@@ -439,7 +432,15 @@ class Px4Flavour(Flavour):
 
     def on_event(self, ev: Event) -> bool:
         """MISSION_ITEM_REACHED the PX4 way: with the DO items passed after the item; the last item when the
-        mission ends. No STATUSTEXT for a reached item (PX4 sends none)."""
+        mission ends. No STATUSTEXT for a reached item (PX4 sends none). The vehicle's PX4 texts (an infeasible
+        mission, Mission refused: ``vfc.px4_policy``) in PX4's form, ending in a tab; a mission ended at its
+        RTL item is finished (and that item never reported reached)."""
+        if ev.kind in PX4_TEXTS:
+            self.bridge.statustext(int(ev.severity), ev.text + "\t")
+            return True
+        if ev.kind == "mission_end":
+            self.finished = True
+            return True
         fc = self.vehicle.fc
         items = fc.mission.items
         if ev.kind == "mission_reached" and 0 <= ev.index < len(items):
@@ -458,38 +459,15 @@ class Px4Flavour(Flavour):
             self.finished = True
         return ev.kind == "mission_reached"
 
-    def _watch_mission(self) -> None:
+    def _note_mission(self) -> None:
+        """A new mission (upload, clear): nothing reached or finished yet; flown again from the start: the
+        same."""
         fc = self.vehicle.fc
-        runner = fc.mission_runner
-        self._new_mission()
-        running = fc.mode is Mode.AUTO and runner.executor.state is MissionState.RUNNING
-        if running and self.finished:         # flown again from the start
+        if fc.mission is not self._mission:
+            self._mission = fc.mission
+            self.reached, self._reached_repeats, self.finished = -1, REACHED_REPEATS, False
+        if self.finished and fc.mode is Mode.AUTO and fc.mission_runner.executor.state is MissionState.RUNNING:
             self.finished, self.reached = False, -1
-        items = fc.mission.items
-        if running and 0 <= runner.current < len(items) and items[runner.current].command == \
-                Cmd.NAV_RETURN_TO_LAUNCH:
-            self.finished = True              # PX4: the mission ends here, RTL takes over
-            fc.set_mode(Mode.RTL, "mission: return to launch")
-
-    def _new_mission(self) -> bool:
-        """True once for each new mission (upload, clear): nothing reached yet, its feasibility checked."""
-        fc = self.vehicle.fc
-        if fc.mission is self._mission:
-            return False
-        self._mission = fc.mission
-        self.reached, self._reached_repeats, self.finished = -1, REACHED_REPEATS, False
-        self._check_feasible()
-        if fc.mode is Mode.AUTO and fc.mission.items and not self.infeasible:
-            fc.mission_runner.start()         # PX4 flies a mission uploaded in AUTO.MISSION at once
-        return True
-
-    def _check_feasible(self) -> None:
-        """PX4's feasibility check of a new mission (MIS_DIST_1WP), said as PX4's navigator says it."""
-        fc = self.vehicle.fc
-        lat, lon, _ = fc.global_from_local(fc.est.pos) if fc.est.position_ok else fc.home_geo
-        self.infeasible = first_waypoint_too_far(fc.mission.items, lat, lon, self._param("MIS_DIST_1WP"))
-        if self.infeasible:
-            self.bridge.statustext(mav.MAV_SEVERITY_CRITICAL, self.infeasible + "\t")
 
     def mission_current(self, status: VehicleStatus) -> tuple[int, int, int, int]:
         """MISSION_CURRENT as PX4: seq from 0, total = the item count, the mission state and mode."""
@@ -526,9 +504,9 @@ class Px4Flavour(Flavour):
 
     # --- every round -----------------------------------------------------------------------------------
     def pump(self, now: float) -> None:
-        """Keep the reported mode true, boot into Hold, watch the setpoint and pilot streams, end missions at
-        their RTL item, and send the slow repeats (reached item, mission current, current mode). At WATCH_RATE
-        (on the tick count, so a re-run decides at the same ticks)."""
+        """Keep the reported mode true, return to the user's mode after a disarm, and send the slow repeats
+        (reached item, mission current, current mode). At WATCH_RATE (on the tick count, so a re-run decides
+        at the same ticks)."""
         self.vehicle.link_round(now)   # the link's wall clock for the vehicle's PX4 link failsafes
         if self.bridge.sim.tick % self._watch_ticks:
             return
@@ -537,14 +515,11 @@ class Px4Flavour(Flavour):
             self.offboard = False
         if self.requested is not None and self.requested[1] is not fc.mode:
             self.requested = None
-        if not self._booted:   # boot into Hold once there is a position (unless told otherwise first)
-            self._booted = fc.armed or fc.mode is not Mode.STABILIZE or (
-                fc.est.position_ok and fc.set_mode(Mode.GUIDED, "boot: Hold").ok)
         if not fc.armed and (self._was_armed or (self._back_pending and (
                 fc.est.position_ok or PX4_ACCEPTED[self._after_disarm] not in POSITION_MODES))):
             self._back_after_disarm()
         self._was_armed = fc.armed
-        self._watch_mission()
+        self._note_mission()
         custom = self._custom(fc.mode)
         if custom != self._reported_mode:
             self._reported_mode = custom

@@ -5,7 +5,7 @@ commands. Pure: no clock of its own (the scheduler calls it with simulated time)
 
 * ``attitude_update`` (400 Hz): attitude PD (Luukkonen eq. (23)) on the attitude target, then allocation
   (eq. (24)) to rotor speeds; idle rotors on the ground, stopped rotors when disarmed.
-* ``navigation_update`` (50 Hz): the link failsafes (PX4's), the mode's guidance, position control
+* ``navigation_update`` (50 Hz): the link failsafes and habits (PX4's), the mode's guidance, position control
   (eq. (25)-(27), (29)), land detection, auto-disarm, mission progress.
 * ``failsafe_update`` (10 Hz): ground-station loss, battery, geofence, position loss, crash.
 
@@ -29,6 +29,7 @@ from vfc.failsafe import FailsafeSettings, link_policy_for, policy_for, react
 from vfc.guidance import Guidance
 from vfc.mission.items import Fence, Mission
 from vfc.params import ParamRegistry
+from vfc.px4_policy import Px4Policy
 from vfc.rc_input import RcInput
 from vfc.types import (
     ACCEPTED,
@@ -116,6 +117,7 @@ class FlightController:
         self.fence: Fence | None = None     # inclusion/exclusion zones (FENCE_TYPE bit 4)
         self.failsafe_policy = policy_for(self.flavour)
         self.link_policy = link_policy_for(self.flavour)   # PX4's setpoint and pilot loss (navigation rate)
+        self.habits = Px4Policy() if self.flavour is Flavour.PX4 else None   # PX4's boot, mission habits
         self._failsafe_settings = FailsafeSettings.from_params(params)
         self.link = react.LinkState()       # what the MAVLink link reports (setpoints, pilot input, OFFBOARD)
         self.battery = (0.0, 0.0, 0.0, 1.0)  # voltage [V], current [A], consumed [mAh], remaining [0, 1]
@@ -366,6 +368,8 @@ class FlightController:
         self._refresh_config()
         if self.link_policy.table:
             react.run(self, self.link_policy, self.failsafe_settings(), self.navigation_dt)
+        if self.habits is not None:
+            self.habits.update(self)
         self.rc.update_mode_switch(self, time)
         if self.armed and self.landed and not self.taking_off and not self.handler.wants_thrust():
             self._on_ground_idle()

@@ -106,8 +106,17 @@ class Vehicle:
         return self.fc.disarm(force)
 
     def set_mode(self, mode: Mode) -> CommandResult:
-        """Switch flight mode."""
-        return self.fc.set_mode(mode)
+        """Switch flight mode (a PX4-flavoured vehicle may refuse it first: ``vfc.px4_policy``)."""
+        fc = self.fc
+        habits = fc.habits
+        if habits is not None:
+            refused = habits.refuses(fc, mode)
+            if refused is not None:
+                return refused
+        r = fc.set_mode(mode)
+        if r.ok and habits is not None:
+            habits.mode_chosen()
+        return r
 
     def takeoff(self, altitude: float) -> CommandResult:
         """Take off to ``altitude`` metres above home (GUIDED only, as ArduCopter)."""

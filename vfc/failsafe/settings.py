@@ -52,6 +52,7 @@ class FailsafeSettings:
     offboard_loss_action: int = 0       # COM_OBL_RC_ACT (PX4)
     pilot_loss_time: float = 0.5        # COM_RC_LOSS_T, s (PX4)
     pilot_loss_action: int = 2          # NAV_RCL_ACT (PX4)
+    first_waypoint_max: float = 900.0   # MIS_DIST_1WP, m (PX4's mission feasibility check; 0: none)
     version: int = -1
 
     @classmethod
@@ -80,5 +81,6 @@ class FailsafeSettings:
             offboard_loss_action=int(px4("COM_OBL_RC_ACT", d.offboard_loss_action)),
             pilot_loss_time=px4("COM_RC_LOSS_T", d.pilot_loss_time),
             pilot_loss_action=int(px4("NAV_RCL_ACT", d.pilot_loss_action)),
+            first_waypoint_max=px4("MIS_DIST_1WP", d.first_waypoint_max),
             version=p.version,
         )

@@ -1,0 +1,106 @@
+"""PX4's flight habits besides its failsafes (``vfc.failsafe.px4``), for a vehicle of the PX4 flavour.
+
+PX4 v1.14-1.15 (PX4/PX4-Autopilot):
+
+* Boot into Hold. Without a pilot's radio PX4 starts in Hold (AUTO.LOITER) once it has a position
+  (commander's user mode intention defaults to it); here: GUIDED holding, unless a mode was chosen first,
+  the vehicle was armed, or its mode changed otherwise.
+* Mission feasibility. A new mission (upload, clear) is checked as navigator's FeasibilityChecker does:
+  refused when its first waypoint is MIS_DIST_1WP or farther (``vfc.mission.feasibility``), said as PX4
+  says it (an event of kind ``feasibility``); Mission mode is then not entered ("Switching to Mission is
+  currently not available", kind ``mode_rejected``, Commander::printRejectMode). A feasible mission uploaded
+  while in Mission is flown at once.
+* A RETURN_TO_LAUNCH item ends the mission (navigator's mission ends there and RTL takes over): the vehicle
+  switches to RTL when the item becomes current, after an event of kind ``mission_end``.
+
+Checked at the navigation rate (``update``); mode requests ask ``refuses`` first.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+from vfc.failsafe.settings import FailsafeSettings
+from vfc.mission.executor import MissionExecutor, MissionState
+from vfc.mission.feasibility import first_waypoint_too_far
+from vfc.mission.items import Cmd, Mission
+from vfc.types import CommandResult, Mode, NavEstimate, Result, Severity
+
+MISSION_UNAVAILABLE = "Switching to Mission is currently not available"
+
+
+class Runner(Protocol):
+    """What the policy needs of the mission runner."""
+
+    executor: MissionExecutor
+    current: int
+
+    def start(self) -> None: ...
+
+
+class Controller(Protocol):
+    """What the policy reads and drives of the flight controller."""
+
+    mode: Mode
+    armed: bool
+    est: NavEstimate
+    mission: Mission
+    mission_runner: Runner
+    home_geo: tuple[float, float, float]
+
+    def set_mode(self, mode: Mode, reason: str = "") -> CommandResult: ...
+    def emit(self, severity: Severity, text: str, kind: str = "info", index: int = -1) -> None: ...
+    def global_from_local(self, pos: tuple[float, float, float]) -> tuple[float, float, float]: ...
+    def failsafe_settings(self) -> FailsafeSettings: ...
+
+
+class Px4Policy:
+    """The habits' state (see the module docstring)."""
+
+    def __init__(self) -> None:
+        self.booted = False                     # the boot switch to Hold is done (or not wanted)
+        self.infeasible: str | None = None      # why the mission cannot be flown (None: it can)
+        self._mission: Mission | None = None    # the mission last checked
+        self._ended: Mission | None = None      # the mission last ended at its RTL item
+
+    def mode_chosen(self) -> None:
+        """A mode was asked for and entered: no boot switch to Hold any more."""
+        self.booted = True
+
+    def update(self, fc: Controller) -> None:
+        """One navigation tick: boot into Hold, check a new mission, end a mission at its RTL item."""
+        if not self.booted:   # boot into Hold once there is a position (unless told otherwise first)
+            self.booted = fc.armed or fc.mode is not Mode.STABILIZE or (
+                fc.est.position_ok and fc.set_mode(Mode.GUIDED, "boot: Hold").ok)
+        self.check_new_mission(fc)
+        runner = fc.mission_runner
+        items = fc.mission.items
+        if fc.mode is Mode.AUTO and runner.executor.state is MissionState.RUNNING and \
+                0 <= runner.current < len(items) and items[runner.current].command == Cmd.NAV_RETURN_TO_LAUNCH:
+            if self._ended is not fc.mission:
+                self._ended = fc.mission
+                fc.emit(Severity.INFO, "Mission: return to launch", "mission_end", runner.current)
+            fc.set_mode(Mode.RTL, "mission: return to launch")
+
+    def check_new_mission(self, fc: Controller) -> None:
+        """Once for each new mission: its feasibility (MIS_DIST_1WP); flown at once when uploaded in AUTO."""
+        if fc.mission is self._mission:
+            return
+        self._mission = fc.mission
+        lat, lon, _ = fc.global_from_local(fc.est.pos) if fc.est.position_ok else fc.home_geo
+        self.infeasible = first_waypoint_too_far(fc.mission.items, lat, lon,
+                                                 fc.failsafe_settings().first_waypoint_max)
+        if self.infeasible:
+            fc.emit(Severity.CRITICAL, self.infeasible, "feasibility")
+        if fc.mode is Mode.AUTO and fc.mission.items and not self.infeasible:
+            fc.mission_runner.start()         # PX4 flies a mission uploaded in AUTO.MISSION at once
+
+    def refuses(self, fc: Controller, mode: Mode) -> CommandResult | None:
+        """The refusal of a mode request (None: it may be tried): Mission with an infeasible mission."""
+        if mode is not Mode.AUTO:
+            return None
+        self.check_new_mission(fc)            # one uploaded since the last tick is checked first
+        if not self.infeasible:
+            return None
+        fc.emit(Severity.CRITICAL, MISSION_UNAVAILABLE, "mode_rejected")
+        return CommandResult(Result.TEMPORARILY_REJECTED)   # no reason: the two texts have said it
