@@ -8,7 +8,8 @@
   vehicle boots into Hold by itself: ``vfc.px4_policy``.) DO_SET_MODE carries
   the main mode in param2 and the sub mode in param3; DO_SET_STANDARD_MODE and AVAILABLE_MODES /
   CURRENT_MODE speak MAVLink's standard modes. A disarm returns to the mode last chosen that allows arming
-  (not Takeoff, Land or Return), as PX4's user mode intention.
+  (not Takeoff, Land or Return), as PX4's user mode intention: the vehicle does it (``vfc.px4_policy``),
+  told each choice (``Vehicle.intend_mode``); the bridge reports the PX4 mode chosen.
 * Commands. NAV_TAKEOFF switches to AUTO.TAKEOFF and climbs to param7 (AMSL, from COMMAND_LONG or a global
   frame; above home in a relative frame), never lower than MIS_TAKEOFF_ALT, which is also the altitude
   when none is given. DO_REPOSITION flies there in Hold: MAV_DO_REPOSITION_FLAGS_CHANGE_MODE switches to
@@ -59,7 +60,7 @@ from mavlink_bridge.dialect import (
 from vfc.mission.executor import CONDITION_COMMANDS, NAV_COMMANDS, MissionState
 from vfc.mission.items import Cmd
 from vfc.orbit import OrbitRequest, OrbitYaw
-from vfc.types import POSITION_MODES, CommandResult, Event, Mode, Result, VehicleStatus
+from vfc.types import CommandResult, Event, Mode, Result, VehicleStatus
 
 if TYPE_CHECKING:
     from mavlink_bridge.bridge import MavlinkBridge
@@ -111,8 +112,7 @@ class Px4Flavour(Flavour):
         self._reported_mode: int | None = None
         self._current_seq: int | None = None
         self._after_disarm = PX4_AUTO_LOITER         # the mode a disarm returns to (PX4's user intention)
-        self._was_armed = False
-        self._back_pending = False                   # the return after a disarm waits for its mode to allow it
+        self._restores = 0                           # the vehicle's returns to it reported
         self._watch_ticks = 1
 
     @property
@@ -132,6 +132,8 @@ class Px4Flavour(Flavour):
         self.offboard = False
         self.requested = None
         self._mission = None
+        self._restores = 0
+        self.vehicle.intend_mode(PX4_ACCEPTED[self._after_disarm], self._after_disarm == PX4_OFFBOARD)
 
     def _param(self, name: str) -> float:
         return self.vehicle.params[name]
@@ -246,6 +248,7 @@ class Px4Flavour(Flavour):
         self.requested = (custom, mode)
         if custom not in PREVENTS_ARMING:
             self._after_disarm = custom
+            self.vehicle.intend_mode(mode, custom == PX4_OFFBOARD)
         return r
 
     def _standard_mode(self, custom: int) -> int:
@@ -487,24 +490,10 @@ class Px4Flavour(Flavour):
             state = mav.MISSION_STATE_PAUSED
         return seq, status.mission_count, state, mission_mode
 
-    def _back_after_disarm(self) -> None:
-        """Disarmed: back to the mode last chosen that allows arming (PX4's UserModeIntention::onDisarm),
-        so a vehicle that landed in Land or Return can be armed again."""
-        fc = self.vehicle.fc
-        target = self._after_disarm
-        mode = PX4_ACCEPTED[target]
-        self._back_pending = False
-        if self._custom(fc.mode) == target:
-            return
-        if fc.set_mode(mode, "disarmed").ok:
-            self.offboard = target == PX4_OFFBOARD
-            self.requested = (target, mode)
-        else:
-            self._back_pending = True   # e.g. Hold without a position: again once it can be entered
-
     # --- every round -----------------------------------------------------------------------------------
     def pump(self, now: float) -> None:
-        """Keep the reported mode true, return to the user's mode after a disarm, and send the slow repeats
+        """Keep the reported mode true (also after the vehicle returned to the user's mode after a disarm:
+        ``vfc.px4_policy``), and send the slow repeats
         (reached item, mission current, current mode). At WATCH_RATE (on the tick count, so a re-run decides
         at the same ticks)."""
         self.vehicle.link_round(now)   # the link's wall clock for the vehicle's PX4 link failsafes
@@ -515,10 +504,9 @@ class Px4Flavour(Flavour):
             self.offboard = False
         if self.requested is not None and self.requested[1] is not fc.mode:
             self.requested = None
-        if not fc.armed and (self._was_armed or (self._back_pending and (
-                fc.est.position_ok or PX4_ACCEPTED[self._after_disarm] not in POSITION_MODES))):
-            self._back_after_disarm()
-        self._was_armed = fc.armed
+        if self.vehicle.intention_restores != self._restores:   # back in the user's mode after a disarm
+            self._restores = self.vehicle.intention_restores
+            self.requested = (self._after_disarm, PX4_ACCEPTED[self._after_disarm])
         self._note_mission()
         custom = self._custom(fc.mode)
         if custom != self._reported_mode:

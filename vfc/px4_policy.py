@@ -10,6 +10,9 @@ PX4 v1.14-1.15 (PX4/PX4-Autopilot):
   says it (an event of kind ``feasibility``); Mission mode is then not entered ("Switching to Mission is
   currently not available", kind ``mode_rejected``, Commander::printRejectMode). A feasible mission uploaded
   while in Mission is flown at once.
+* Back after a disarm. A disarmed vehicle returns to the mode last chosen that allows arming (not Takeoff,
+  Land or Return: PX4's UserModeIntention::onDisarm), so one that landed in Land or Return can be armed
+  again; a mode that cannot be entered now (Hold without a position) is entered once it can.
 * A RETURN_TO_LAUNCH item ends the mission (navigator's mission ends there and RTL takes over): the vehicle
   switches to RTL when the item becomes current, after an event of kind ``mission_end``.
 
@@ -18,13 +21,15 @@ Checked at the navigation rate (``update``); mode requests ask ``refuses`` first
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Protocol
 
+from vfc.failsafe.react import LinkState
 from vfc.failsafe.settings import FailsafeSettings
 from vfc.mission.executor import MissionExecutor, MissionState
 from vfc.mission.feasibility import first_waypoint_too_far
 from vfc.mission.items import Cmd, Mission
-from vfc.types import CommandResult, Mode, NavEstimate, Result, Severity
+from vfc.types import POSITION_MODES, CommandResult, Mode, NavEstimate, Result, Severity
 
 MISSION_UNAVAILABLE = "Switching to Mission is currently not available"
 
@@ -47,11 +52,20 @@ class Controller(Protocol):
     mission: Mission
     mission_runner: Runner
     home_geo: tuple[float, float, float]
+    link: LinkState
 
     def set_mode(self, mode: Mode, reason: str = "") -> CommandResult: ...
     def emit(self, severity: Severity, text: str, kind: str = "info", index: int = -1) -> None: ...
     def global_from_local(self, pos: tuple[float, float, float]) -> tuple[float, float, float]: ...
     def failsafe_settings(self) -> FailsafeSettings: ...
+
+
+@dataclass(frozen=True, slots=True)
+class Intention:
+    """The mode the user chose last that allows arming, and whether setpoints flew it (OFFBOARD)."""
+
+    mode: Mode = Mode.GUIDED   # Hold
+    offboard: bool = False
 
 
 class Px4Policy:
@@ -62,16 +76,29 @@ class Px4Policy:
         self.infeasible: str | None = None      # why the mission cannot be flown (None: it can)
         self._mission: Mission | None = None    # the mission last checked
         self._ended: Mission | None = None      # the mission last ended at its RTL item
+        self.intention = Intention()            # the mode a disarm returns to
+        self.restores = 0                       # times the intention was put back after a disarm
+        self._was_armed = False
+        self._back_pending = False              # the return after a disarm waits for its mode to allow it
 
     def mode_chosen(self) -> None:
         """A mode was asked for and entered: no boot switch to Hold any more."""
         self.booted = True
 
+    def intend(self, intention: Intention) -> None:
+        """The user chose a mode that allows arming (a disarm returns to it)."""
+        self.intention = intention
+
     def update(self, fc: Controller) -> None:
-        """One navigation tick: boot into Hold, check a new mission, end a mission at its RTL item."""
+        """One navigation tick: boot into Hold, back after a disarm, check a new mission, end a mission at
+        its RTL item."""
         if not self.booted:   # boot into Hold once there is a position (unless told otherwise first)
             self.booted = fc.armed or fc.mode is not Mode.STABILIZE or (
                 fc.est.position_ok and fc.set_mode(Mode.GUIDED, "boot: Hold").ok)
+        if not fc.armed and (self._was_armed or (self._back_pending and (
+                fc.est.position_ok or self.intention.mode not in POSITION_MODES))):
+            self._back_after_disarm(fc)
+        self._was_armed = fc.armed
         self.check_new_mission(fc)
         runner = fc.mission_runner
         items = fc.mission.items
@@ -81,6 +108,17 @@ class Px4Policy:
                 self._ended = fc.mission
                 fc.emit(Severity.INFO, "Mission: return to launch", "mission_end", runner.current)
             fc.set_mode(Mode.RTL, "mission: return to launch")
+
+    def _back_after_disarm(self, fc: Controller) -> None:
+        target = self.intention
+        self._back_pending = False
+        if fc.mode is target.mode and fc.link.offboard == target.offboard:
+            self.restores += 1
+        elif fc.set_mode(target.mode, "disarmed").ok:
+            fc.link.offboard = target.offboard
+            self.restores += 1
+        else:
+            self._back_pending = True   # e.g. Hold without a position: again once it can be entered
 
     def check_new_mission(self, fc: Controller) -> None:
         """Once for each new mission: its feasibility (MIS_DIST_1WP); flown at once when uploaded in AUTO."""

@@ -16,6 +16,7 @@ from vfc.failsafe.px4 import STREAM_PERIOD
 from vfc.mission.items import Mission
 from vfc.mission.validate import MissionLimits, MissionRejected, validate_mission
 from vfc.orbit import OrbitRequest, clamp_request
+from vfc.px4_policy import Intention
 from vfc.types import ACCEPTED, CommandResult, Mode, Result, Sticks, VehicleStatus
 
 if TYPE_CHECKING:
@@ -95,6 +96,18 @@ class Vehicle:
     def set_offboard(self, on: bool) -> None:
         """Enter (True) or leave OFFBOARD: whether setpoints fly the vehicle."""
         self.fc.link.offboard = on
+
+    # --- PX4's user mode intention (vfc.px4_policy) -------------------------------------------------------
+    def intend_mode(self, mode: Mode, offboard: bool = False) -> None:
+        """The user chose ``mode`` (with setpoints flying it: OFFBOARD); a PX4-flavoured vehicle returns to it
+        after a disarm. Nothing for other flavours."""
+        if self.fc.habits is not None:
+            self.fc.habits.intend(Intention(mode, offboard))
+
+    @property
+    def intention_restores(self) -> int:
+        """How often a PX4-flavoured vehicle has returned to the chosen mode after a disarm (0 for others)."""
+        return self.fc.habits.restores if self.fc.habits is not None else 0
 
     # --- commands ----------------------------------------------------------------------------------------
     def arm(self, force: bool = False) -> CommandResult:

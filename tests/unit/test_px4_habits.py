@@ -81,3 +81,21 @@ def test_mission_ends_at_its_rtl_item(px4):
     assert sim.fc.mode is Mode.RTL
     assert [e.index for e in events if e.kind == "mission_end"] == [1]
     assert any(e.text == "Mode RTL (mission: return to launch)" for e in events)
+
+
+def test_a_disarm_returns_to_the_mode_chosen_last():
+    """PX4's UserModeIntention::onDisarm (commander/UserModeIntention.cpp): the user chose Position (LOITER)
+    and then took off in Hold; landed and disarmed in Land, the vehicle is back in LOITER within one
+    navigation tick (and may be armed again), the return counted once."""
+    sim, events = _vehicle("px4")
+    v = sim.vehicle
+    v.intend_mode(Mode.LOITER)
+    assert v.arm().ok and v.takeoff(3.0).ok
+    sim.run(20.0, until=lambda s: not s.fc.taking_off)
+    assert v.land().ok
+    sim.run(40.0, until=lambda s: not s.fc.armed)
+    assert sim.fc.mode is Mode.LAND and v.intention_restores == 0
+    sim.run(0.04)
+    assert sim.fc.mode is Mode.LOITER and v.intention_restores == 1
+    assert any(e.text == "Mode LOITER (disarmed)" for e in events)
+    assert v.arm().ok
