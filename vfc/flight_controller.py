@@ -5,7 +5,8 @@ commands. Pure: no clock of its own (the scheduler calls it with simulated time)
 
 * ``attitude_update`` (400 Hz): attitude PD (Luukkonen eq. (23)) on the attitude target, then allocation
   (eq. (24)) to rotor speeds; idle rotors on the ground, stopped rotors when disarmed.
-* ``navigation_update`` (50 Hz): the link failsafes and habits (PX4's), the mode's guidance, position control
+* ``policy_update`` (50 Hz, before the attitude loop): the flavour's link failsafes and habits (PX4's).
+* ``navigation_update`` (50 Hz): the mode's guidance, position control
   (eq. (25)-(27), (29)), land detection, auto-disarm, mission progress.
 * ``failsafe_update`` (10 Hz): ground-station loss, battery, geofence, position loss, crash.
 
@@ -366,10 +367,6 @@ class FlightController:
         """Navigation loop: mode guidance, position control, land detection, mission progress."""
         self.time = time
         self._refresh_config()
-        if self.link_policy.table:
-            react.run(self, self.link_policy, self.failsafe_settings(), self.navigation_dt)
-        if self.habits is not None:
-            self.habits.update(self)
         self.rc.update_mode_switch(self, time)
         if self.armed and self.landed and not self.taking_off and not self.handler.wants_thrust():
             self._on_ground_idle()
@@ -501,6 +498,19 @@ class FlightController:
             self._crash_timer = 0.0
         return self._crash_timer >= CRASH_TIME
 
+    def policy_update(self) -> None:
+        """The flavour's policies that run at the navigation rate (PX4's link failsafes and habits), before the
+        attitude loop of a navigation tick, on the state the previous tick left (the clock not advanced):
+        where and when the PX4 bridge's round used to decide them."""
+        habits = self.habits
+        if habits is not None:
+            habits.update_mode(self)
+        if self.link_policy.table:
+            react.run(self, self.link_policy, self.failsafe_settings(),
+                      react.link_inputs_of(self, self.navigation_dt))
+        if habits is not None:
+            habits.update_mission(self)
+
     def failsafe_settings(self) -> FailsafeSettings:
         """The failsafe, battery and fence settings, rebuilt when a parameter changed."""
         if self._failsafe_settings.version != self.params.version:
@@ -510,7 +520,8 @@ class FlightController:
     def failsafe_update(self, time: float, dt: float) -> None:
         """Failsafe checks: the flavour's table (``vfc.failsafe``)."""
         self.time = time
-        react.run(self, self.failsafe_policy, self.failsafe_settings(), dt)
+        settings = self.failsafe_settings()
+        react.run(self, self.failsafe_policy, settings, react.inputs_of(self, settings, dt))
 
     # --- missions ---------------------------------------------------------------------------------------
     def set_mission(self, mission: Mission) -> CommandResult:

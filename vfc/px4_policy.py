@@ -16,7 +16,8 @@ PX4 v1.14-1.15 (PX4/PX4-Autopilot):
 * A RETURN_TO_LAUNCH item ends the mission (navigator's mission ends there and RTL takes over): the vehicle
   switches to RTL when the item becomes current, after an event of kind ``mission_end``.
 
-Checked at the navigation rate (``update``); mode requests ask ``refuses`` first.
+Checked at the navigation rate (``update_mode`` before the link failsafes, ``update_mission`` after them);
+mode requests ask ``refuses`` first.
 """
 
 from __future__ import annotations
@@ -89,9 +90,8 @@ class Px4Policy:
         """The user chose a mode that allows arming (a disarm returns to it)."""
         self.intention = intention
 
-    def update(self, fc: Controller) -> None:
-        """One navigation tick: boot into Hold, back after a disarm, check a new mission, end a mission at
-        its RTL item."""
+    def update_mode(self, fc: Controller) -> None:
+        """One navigation tick, first: boot into Hold, back after a disarm."""
         if not self.booted:   # boot into Hold once there is a position (unless told otherwise first)
             self.booted = fc.armed or fc.mode is not Mode.STABILIZE or (
                 fc.est.position_ok and fc.set_mode(Mode.GUIDED, "boot: Hold").ok)
@@ -99,6 +99,9 @@ class Px4Policy:
                 fc.est.position_ok or self.intention.mode not in POSITION_MODES))):
             self._back_after_disarm(fc)
         self._was_armed = fc.armed
+
+    def update_mission(self, fc: Controller) -> None:
+        """One navigation tick, after the link failsafes: check a new mission, end a mission at its RTL item."""
         self.check_new_mission(fc)
         runner = fc.mission_runner
         items = fc.mission.items

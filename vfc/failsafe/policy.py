@@ -18,7 +18,7 @@ from __future__ import annotations
 import enum
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 from vfc.types import Mode, Severity
 
@@ -67,9 +67,9 @@ class Px4Action(enum.Enum):
     LOCKDOWN = "lockdown"
 
 
-@dataclass(frozen=True, slots=True)
-class Inputs:
-    """What the controller knows at a failsafe tick.
+class Inputs(NamedTuple):
+    """What the controller knows at a failsafe tick (immutable; a named tuple: built at every tick, it must
+    be cheap).
 
     Times: ``dt`` and ``gcs_silence`` are simulated seconds; ``link_time``, ``last_setpoint`` and
     ``last_pilot`` are the MAVLink link's wall clock (clients stream on wall time), as the bridge reports it.

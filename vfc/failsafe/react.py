@@ -72,19 +72,24 @@ def inputs_of(fc: Controller, s: FailsafeSettings, dt: float) -> Inputs:
         inside = fc.fence.contains(lat, lon)
     last = fc.gcs_last_heartbeat
     link = fc.link
-    return Inputs(
-        dt=dt, armed=fc.armed, landed=fc.landed, mode=fc.mode, crash=crash, position_ok=fc.est.position_ok,
-        gps_fix=fc.gps_fix, altitude_ok=fc.est.altitude_ok, voltage=fc.battery[0], consumed_mah=fc.battery[2],
-        height=pos[2] - home[2], distance=math.hypot(pos[0] - home[0], pos[1] - home[1]), inside_polygon=inside,
-        gcs_silence=None if last is None else fc.time - last,
-        gcs_link_lost=fc.gcs_link_lost if fc.gcs_link_external else None,
-        offboard=link.offboard, link_time=link.time, last_setpoint=link.last_setpoint,
-        last_pilot=link.last_pilot)
+    # Positional, in the fields' order (a named tuple is built several times faster so than by keyword).
+    return Inputs(dt, fc.armed, fc.landed, fc.mode, crash, fc.est.position_ok, fc.gps_fix, fc.est.altitude_ok,
+                  fc.battery[0], fc.battery[2], pos[2] - home[2], math.hypot(pos[0] - home[0], pos[1] - home[1]),
+                  inside, None if last is None else fc.time - last,
+                  fc.gcs_link_lost if fc.gcs_link_external else None,
+                  link.offboard, link.time, link.last_setpoint, link.last_pilot)
 
 
-def run(fc: Controller, policy: FailsafePolicy, s: FailsafeSettings, dt: float) -> None:
-    """One failsafe tick: the policy's update on the controller's inputs, its outcomes applied."""
-    for outcome in policy.update(fc.time, inputs_of(fc, s, dt), s):
+def link_inputs_of(fc: Controller, dt: float) -> Inputs:
+    """What the link rows read (``vfc.failsafe.px4.LINK_TABLE``): flight state, mode and the link's."""
+    link = fc.link
+    return Inputs(dt=dt, armed=fc.armed, landed=fc.landed, mode=fc.mode, offboard=link.offboard,
+                  link_time=link.time, last_setpoint=link.last_setpoint, last_pilot=link.last_pilot)
+
+
+def run(fc: Controller, policy: FailsafePolicy, s: FailsafeSettings, inputs: Inputs) -> None:
+    """One tick of a policy: its update on ``inputs``, the outcomes applied."""
+    for outcome in policy.update(fc.time, inputs, s):
         apply(fc, outcome)
 
 

@@ -2,10 +2,11 @@
 together on one integer tick clock.
 
 Per controller tick (the attitude rate, 400 Hz by default): sample the sensors due at this tick, update
-the estimator, run the controller tasks that are due (attitude every tick, navigation 50 Hz, failsafes
-10 Hz), then hold the rotor commands for one controller period while the physics integrates it at the
-physics rate (zero-order hold; the substeps run in one kernel call). Observers (the MAVLink bridge, the
-log recorder) are called after each tick. Same configuration and seed give the same flight, bit for bit.
+the estimator, run the controller tasks that are due (a PX4 vehicle's policies 50 Hz, attitude every
+tick, navigation 50 Hz, failsafes 10 Hz), then hold the rotor commands for one controller period while
+the physics integrates it at the physics rate (zero-order hold; the substeps run in one kernel call).
+Observers (the MAVLink bridge, the log recorder) are called after each tick. Same configuration and seed
+give the same flight, bit for bit.
 """
 
 from __future__ import annotations
@@ -141,6 +142,8 @@ class Simulation:
         self.ctrl_dt = self.ctrl_ticks / self.base_rate
         self.tick = 0
         self.scheduler = Scheduler(self.base_rate, step=self.ctrl_ticks)
+        if self.fc.habits is not None:   # PX4's policies: first in their tick, on the state the last tick left
+            self.scheduler.add("policy", config.navigation_rate, self._policy_task)
         self.scheduler.add("attitude", config.attitude_rate, self._attitude_task)
         self.scheduler.add("navigation", config.navigation_rate, self._navigation_task)
         self.scheduler.add("failsafe", config.failsafe_rate, self._failsafe_task)
@@ -202,6 +205,9 @@ class Simulation:
         return False
 
     # --- tasks ----------------------------------------------------------------------------------------
+    def _policy_task(self, tick: int) -> None:
+        self.fc.policy_update()
+
     def _attitude_task(self, tick: int) -> None:
         self.fc.attitude_update(tick / self.base_rate, self.estimate)
 
