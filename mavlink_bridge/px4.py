@@ -492,10 +492,10 @@ class Px4Flavour(Flavour):
 
     # --- every round -----------------------------------------------------------------------------------
     def pump(self, now: float) -> None:
-        """Keep the reported mode true (also after the vehicle returned to the user's mode after a disarm:
-        ``vfc.px4_policy``), and send the slow repeats
-        (reached item, mission current, current mode). At WATCH_RATE (on the tick count, so a re-run decides
-        at the same ticks)."""
+        """Tell the vehicle the link's wall clock; keep the reported mode true (also after the vehicle
+        returned to the user's mode after a disarm: ``vfc.px4_policy``) and send the slow repeats (reached
+        item, mission current, current mode). At WATCH_RATE (on the tick count, so a re-run reports at the
+        same ticks)."""
         self.vehicle.link_round(now)   # the link's wall clock for the vehicle's PX4 link failsafes
         if self.bridge.sim.tick % self._watch_ticks:
             return
