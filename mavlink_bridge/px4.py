@@ -441,8 +441,9 @@ class Px4Flavour(Flavour):
         if ev.kind in PX4_TEXTS:
             self.bridge.statustext(int(ev.severity), ev.text + "\t")
             return True
-        if ev.kind == "mission_end":
+        if ev.kind == "mission_end":   # told at once, before the switch to Return shows in a HEARTBEAT
             self.finished = True
+            self.bridge.send_now(mav.MAVLINK_MSG_ID_MISSION_CURRENT)
             return True
         fc = self.vehicle.fc
         items = fc.mission.items
