@@ -4,11 +4,12 @@
 (PX4 v1.14-1.15: Commander, Navigator and the MAVLink mission manager):
 
 * Modes. Each PX4 mode is flown by one vehicle mode (``dialect.PX4_ACCEPTED``); GUIDED is reported as
-  AUTO.TAKEOFF while it takes off, OFFBOARD while setpoints fly it, AUTO.LOITER (Hold) otherwise. The
-  vehicle boots into Hold once it has a position, as PX4 without a pilot's radio does. DO_SET_MODE carries
+  AUTO.TAKEOFF while it takes off, OFFBOARD while setpoints fly it, AUTO.LOITER (Hold) otherwise. (The
+  vehicle boots into Hold by itself: ``vfc.px4_policy``.) DO_SET_MODE carries
   the main mode in param2 and the sub mode in param3; DO_SET_STANDARD_MODE and AVAILABLE_MODES /
   CURRENT_MODE speak MAVLink's standard modes. A disarm returns to the mode last chosen that allows arming
-  (not Takeoff, Land or Return), as PX4's user mode intention.
+  (not Takeoff, Land or Return), as PX4's user mode intention: the vehicle does it (``vfc.px4_policy``),
+  told each choice (``Vehicle.intend_mode``); the bridge reports the PX4 mode chosen.
 * Commands. NAV_TAKEOFF switches to AUTO.TAKEOFF and climbs to param7 (AMSL, from COMMAND_LONG or a global
   frame; above home in a relative frame), never lower than MIS_TAKEOFF_ALT, which is also the altitude
   when none is given. DO_REPOSITION flies there in Hold: MAV_DO_REPOSITION_FLAGS_CHANGE_MODE switches to
@@ -17,18 +18,18 @@
   AUTO.MISSION and arms. Speeds asked for (DO_CHANGE_SPEED ground speed, DO_REPOSITION, velocity
   setpoints) are capped at MPC_XY_VEL_MAX.
 * OFFBOARD. Setpoints fly the vehicle only in OFFBOARD, and OFFBOARD is entered only while they already
-  stream (one within the last 0.5 s: above 2 Hz). Once the stream falls below 2 Hz for COM_OF_LOSS_T
-  seconds the vehicle leaves OFFBOARD with the COM_OBL_RC_ACT action. Setpoints and their loss count wall
-  time, as the ground-station link does: clients stream on wall time, at any ``--speedup``.
-* Pilot input (MANUAL_CONTROL, RC override), once heard, silent for COM_RC_LOSS_T (wall time) while flying
-  in a manual mode (MANUAL, ALTCTL, POSCTL): the NAV_RCL_ACT action.
-* Missions are numbered from their first real item (no home item). A mission started on the ground without
-  a takeoff item takes off to MIS_TAKEOFF_ALT first; one uploaded while in AUTO.MISSION is flown at once.
-  MISSION_ITEM_REACHED reports every item as it is passed (the DO items after a waypoint with it; the last
-  item when the mission ends), repeated once a second up to ten times, as PX4's mission manager does; a
-  RETURN_TO_LAUNCH item ends the mission and switches to AUTO.RTL (it is never reported reached: MAVSDK
+  stream (one within the last 0.5 s: above 2 Hz). The bridge tells the vehicle when setpoints and pilot
+  input arrive and its wall clock (``Vehicle.setpoint_heard``, ``pilot_heard``, ``link_round``): clients
+  stream on wall time, at any ``--speedup``. What happens when they stop (COM_OF_LOSS_T / COM_OBL_RC_ACT,
+  COM_RC_LOSS_T / NAV_RCL_ACT) is the vehicle's PX4 failsafe table, ``vfc.failsafe.px4``.
+* Missions are numbered from their first real item (no home item). MISSION_ITEM_REACHED reports every item
+  as it is passed (the DO items after a waypoint with it; the last item when the mission ends), repeated
+  once a second up to ten times, as PX4's mission manager does; a mission the vehicle ended at its
+  RETURN_TO_LAUNCH item (event ``mission_end``) is finished, that item never reported reached (MAVSDK
   counts on that). MISSION_CURRENT carries PX4's total (UINT16_MAX without a mission), mission state and
-  mission mode.
+  mission mode. The vehicle's PX4 texts (first waypoint too far, Mission refused) end in a tab, as PX4's.
+  (Taking off first without a takeoff item, flying a mission uploaded in AUTO.MISSION, the feasibility
+  check and the RTL item are the vehicle's: ``vfc.px4_policy``.)
 
 Decisions are applied at a tick boundary (``pump``) and recorded as events with their reason.
 """
@@ -57,24 +58,22 @@ from mavlink_bridge.dialect import (
     px4_custom_mode,
 )
 from vfc.mission.executor import CONDITION_COMMANDS, NAV_COMMANDS, MissionState
-from vfc.mission.feasibility import first_waypoint_too_far
 from vfc.mission.items import Cmd
 from vfc.orbit import OrbitRequest, OrbitYaw
-from vfc.types import POSITION_MODES, CommandResult, Event, Mode, Result, Severity, VehicleStatus
+from vfc.types import CommandResult, Event, Mode, Result, VehicleStatus
 
 if TYPE_CHECKING:
     from mavlink_bridge.bridge import MavlinkBridge
     from mavlink_bridge.commands import Command
     from mavlink_bridge.links import Peer
 
-STREAM_PERIOD = 0.5          # s of wall time: setpoints (pilot input) closer than this are a stream (> 2 Hz)
 REACHED_REPEATS = 10         # MISSION_ITEM_REACHED is sent this many more times, once a second (PX4)
 SLOW_PERIOD_US = 1_000_000   # us of simulated time between the repeats and the CURRENT_MODE report
 WATCH_RATE = 50.0            # Hz of simulated time the watches run at (the navigation rate)
 NO_MISSION_TOTAL = 65535     # MISSION_CURRENT.total without a mission (PX4: UINT16_MAX)
 RELATIVE_FRAMES = frozenset({mav.MAV_FRAME_GLOBAL_RELATIVE_ALT, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT})
-MANUAL_MODES = frozenset({Mode.STABILIZE, Mode.ALT_HOLD, Mode.LOITER, Mode.POSHOLD})
 PREVENTS_ARMING = frozenset({PX4_AUTO_TAKEOFF, PX4_AUTO_LAND, PX4_AUTO_RTL})   # PX4's modePreventsArming
+PX4_TEXTS = frozenset({"feasibility", "mode_rejected"})   # event kinds said as PX4 says them
 
 # MAV_CMD_INJECT_FAILURE (FAILURE_UNIT, FAILURE_TYPE) -> the simulator's SIM_* settings (vfc.sitl) that are
 # that failure; instance (param3) is the motor, 1-based, for SYSTEM_MOTOR.
@@ -87,14 +86,6 @@ _FAILURES: dict[tuple[int, int], Callable[[int], dict[str, float]]] = {
     (mav.FAILURE_UNIT_SYSTEM_MOTOR, mav.FAILURE_TYPE_OK): lambda i: {"SIM_ENGINE_FAIL": -1, "SIM_ENGINE_MUL": 1.0},
 }
 MOTORS = 4
-
-# COM_OBL_RC_ACT value -> failsafe action.
-OFFBOARD_LOSS_ACTIONS = {0: "position", 1: "altitude", 2: "stabilized", 3: "return", 4: "land", 5: "hold",
-                         6: "terminate", 7: "disarm"}
-# NAV_RCL_ACT value -> failsafe action (4 is not a PX4 value: nothing).
-PILOT_LOSS_ACTIONS = {0: "none", 1: "hold", 2: "return", 3: "land", 5: "terminate", 6: "lockdown"}
-_ACTION_MODES = {"position": Mode.LOITER, "altitude": Mode.ALT_HOLD, "stabilized": Mode.STABILIZE,
-                 "return": Mode.RTL, "land": Mode.LAND, "hold": Mode.GUIDED}
 
 
 def _result(result: Result, reason: str = "") -> CommandResult:
@@ -112,37 +103,37 @@ class Px4Flavour(Flavour):
 
     def __init__(self, bridge: MavlinkBridge) -> None:
         super().__init__(bridge)
-        self.offboard = False                        # OFFBOARD: setpoints fly the vehicle (in GUIDED)
         self.requested: tuple[int, Mode] | None = None   # the PX4 mode last entered and the mode flying it
-        self.last_setpoint = -math.inf               # wall time of the latest setpoint
-        self._setpoints_lost_at: float | None = None
-        self.last_pilot: float | None = None         # wall time of the latest pilot input (None: never heard)
-        self._pilot_lost = False
         self.reached = -1                            # the wire seq last reported reached
         self._reached_repeats = REACHED_REPEATS
         self.finished = False                        # the mission has ended (PX4's mission_result.finished)
-        self._mission = None
-        self.infeasible: str | None = None           # why the mission cannot be flown (None: it can)
+        self._mission = None                         # the mission the reports above are of
         self._next_slow_us = 0
-        self._booted = False                         # the boot-time switch to Hold is done (or not wanted)
         self._reported_mode: int | None = None
         self._current_seq: int | None = None
         self._after_disarm = PX4_AUTO_LOITER         # the mode a disarm returns to (PX4's user intention)
-        self._was_armed = False
-        self._back_pending = False                   # the return after a disarm waits for its mode to allow it
+        self._restores = 0                           # the vehicle's returns to it reported
         self._watch_ticks = 1
+
+    @property
+    def offboard(self) -> bool:
+        """OFFBOARD: setpoints fly the vehicle (in GUIDED); the vehicle keeps it (its failsafes end it)."""
+        return self.vehicle.offboard
+
+    @offboard.setter
+    def offboard(self, on: bool) -> None:
+        self.vehicle.set_offboard(on)
 
     # --- wiring ------------------------------------------------------------------------------------------
     def attach(self) -> None:
-        """A PX4 mission takes off by itself when it has no takeoff item, so does OFFBOARD on a position
-        setpoint above the vehicle; a new vehicle boots into Hold."""
-        self.vehicle.fc.mission_runner.takeoff_if_missing = True
-        self.vehicle.fc.takeoff_on_setpoint = True   # OFFBOARD takes off on a setpoint above the vehicle
+        """A (new) vehicle: nothing reported yet. (The vehicle knows its flavour: it boots into Hold, a
+        mission without a takeoff item and OFFBOARD on a setpoint above the vehicle take off by themselves.)"""
         self._watch_ticks = max(1, round(self.bridge.sim.base_rate / WATCH_RATE))
-        self._booted = False
         self.offboard = False
         self.requested = None
         self._mission = None
+        self._restores = 0
+        self.vehicle.intend_mode(PX4_ACCEPTED[self._after_disarm], self._after_disarm == PX4_OFFBOARD)
 
     def _param(self, name: str) -> float:
         return self.vehicle.params[name]
@@ -239,17 +230,14 @@ class Px4Flavour(Flavour):
         if mode is None:
             return super().set_mode(custom)
         fc = self.vehicle.fc
-        if custom == PX4_OFFBOARD and not self._streaming(self.bridge._now):
+        if custom == PX4_OFFBOARD and not self.vehicle.setpoints_streaming(self.bridge._now):
             why = "no setpoint stream: OFFBOARD is entered only while setpoints arrive above 2 Hz"
             self.bridge.statustext(mav.MAV_SEVERITY_WARNING, f"Mode change to OFFBOARD refused: {why}")
             return _result(Result.TEMPORARILY_REJECTED, why)
         if custom == PX4_AUTO_TAKEOFF:
             return self._takeoff(self._takeoff_default())
         if custom == PX4_AUTO_MISSION:
-            self._new_mission()               # one uploaded since the last round is checked first
-        if custom == PX4_AUTO_MISSION and self.infeasible:   # Commander::printRejectMode
-            self.bridge.statustext(mav.MAV_SEVERITY_CRITICAL, "Switching to Mission is currently not available\t")
-            return _result(Result.TEMPORARILY_REJECTED)   # no reason: PX4's two texts have said it
+            self._note_mission()              # one uploaded since the last round: nothing reported reached
         was_offboard = self.offboard or self._custom(fc.mode) == PX4_POSCTL_ORBIT
         r = self.vehicle.set_mode(mode)
         if not r.ok:
@@ -258,13 +246,10 @@ class Px4Flavour(Flavour):
             fc.hold_position_here()   # Hold after OFFBOARD or Orbit: stop here, not at the last setpoint
         self.offboard = custom == PX4_OFFBOARD
         self.requested = (custom, mode)
-        self._booted = True
         if custom not in PREVENTS_ARMING:
             self._after_disarm = custom
+            self.vehicle.intend_mode(mode, custom == PX4_OFFBOARD)
         return r
-
-    def _streaming(self, now: float) -> bool:
-        return now - self.last_setpoint <= STREAM_PERIOD
 
     def _standard_mode(self, custom: int) -> int:
         return self.bridge.dialect.standard_modes.get(custom, mav.MAV_STANDARD_MODE_NON_STANDARD)
@@ -404,7 +389,6 @@ class Px4Flavour(Flavour):
         r = v.orbit(req, self._param("MC_ORBIT_RAD_MAX"))
         if r.ok:
             self.requested = None
-            self._booted = True
         return r
 
     def _cmd_inject_failure(self, c: Command) -> CommandResult:
@@ -427,12 +411,12 @@ class Px4Flavour(Flavour):
     # --- setpoints and pilot input ----------------------------------------------------------------------
     def accept_setpoint(self, now: float) -> bool:
         """Every setpoint counts for the stream; it is flown only in OFFBOARD."""
-        self.last_setpoint = now
+        self.vehicle.setpoint_heard(now)
         return self.offboard and self.vehicle.fc.mode is Mode.GUIDED
 
     def pilot_input(self, now: float) -> None:
-        """Pilot input heard (for NAV_RCL_ACT)."""
-        self.last_pilot = now
+        """Pilot input heard (for NAV_RCL_ACT, ``vfc.failsafe.px4``)."""
+        self.vehicle.pilot_heard(now)
 
     def limit_velocity(self, velocity: tuple[float, float, float]) -> tuple[float, float, float]:
         """The horizontal part capped at MPC_XY_VEL_MAX."""
@@ -443,41 +427,6 @@ class Px4Flavour(Flavour):
         k = cap / speed
         return (velocity[0] * k, velocity[1] * k, velocity[2])
 
-    def _failsafe(self, why: str, action: str) -> None:
-        """Take a PX4 failsafe action, announced as an event with its reason."""
-        fc = self.vehicle.fc
-        fc.emit(Severity.CRITICAL, f"Failsafe: {why}: {action}", "failsafe")
-        self.offboard = False
-        self.requested = None
-        if action in ("terminate", "disarm", "lockdown"):
-            fc.disarm(force=True, reason=why)
-        elif action == "hold" and fc.mode is Mode.GUIDED:
-            fc.hold_position_here()
-        elif action in _ACTION_MODES and not fc.set_mode(_ACTION_MODES[action], why).ok:
-            fc.set_mode(Mode.LAND, why)   # no position for the mode asked for: land
-
-    def _watch_setpoints(self, now: float) -> None:
-        if not self.offboard or self._streaming(now):
-            self._setpoints_lost_at = None
-            return
-        if self._setpoints_lost_at is None:
-            self._setpoints_lost_at = self.last_setpoint + STREAM_PERIOD
-        if now - self._setpoints_lost_at >= self._param("COM_OF_LOSS_T"):
-            action = OFFBOARD_LOSS_ACTIONS.get(int(self._param("COM_OBL_RC_ACT")), "position")
-            self._failsafe("offboard setpoints lost", action)
-
-    def _watch_pilot(self, now: float) -> None:
-        fc = self.vehicle.fc
-        if self.last_pilot is None or now - self.last_pilot <= self._param("COM_RC_LOSS_T"):
-            self._pilot_lost = False
-            return
-        if self._pilot_lost or not fc.armed or fc.landed or fc.mode not in MANUAL_MODES:
-            return
-        self._pilot_lost = True
-        action = PILOT_LOSS_ACTIONS.get(int(self._param("NAV_RCL_ACT")), "none")
-        if action != "none":
-            self._failsafe("manual control lost", action)
-
     # --- missions ------------------------------------------------------------------------------------------
     def _report_reached(self, seq: int) -> None:
         self.reached = seq
@@ -486,7 +435,16 @@ class Px4Flavour(Flavour):
 
     def on_event(self, ev: Event) -> bool:
         """MISSION_ITEM_REACHED the PX4 way: with the DO items passed after the item; the last item when the
-        mission ends. No STATUSTEXT for a reached item (PX4 sends none)."""
+        mission ends. No STATUSTEXT for a reached item (PX4 sends none). The vehicle's PX4 texts (an infeasible
+        mission, Mission refused: ``vfc.px4_policy``) in PX4's form, ending in a tab; a mission ended at its
+        RTL item is finished (and that item never reported reached)."""
+        if ev.kind in PX4_TEXTS:
+            self.bridge.statustext(int(ev.severity), ev.text + "\t")
+            return True
+        if ev.kind == "mission_end":   # told at once, before the switch to Return shows in a HEARTBEAT
+            self.finished = True
+            self.bridge.send_now(mav.MAVLINK_MSG_ID_MISSION_CURRENT)
+            return True
         fc = self.vehicle.fc
         items = fc.mission.items
         if ev.kind == "mission_reached" and 0 <= ev.index < len(items):
@@ -505,38 +463,15 @@ class Px4Flavour(Flavour):
             self.finished = True
         return ev.kind == "mission_reached"
 
-    def _watch_mission(self) -> None:
+    def _note_mission(self) -> None:
+        """A new mission (upload, clear): nothing reached or finished yet; flown again from the start: the
+        same."""
         fc = self.vehicle.fc
-        runner = fc.mission_runner
-        self._new_mission()
-        running = fc.mode is Mode.AUTO and runner.executor.state is MissionState.RUNNING
-        if running and self.finished:         # flown again from the start
+        if fc.mission is not self._mission:
+            self._mission = fc.mission
+            self.reached, self._reached_repeats, self.finished = -1, REACHED_REPEATS, False
+        if self.finished and fc.mode is Mode.AUTO and fc.mission_runner.executor.state is MissionState.RUNNING:
             self.finished, self.reached = False, -1
-        items = fc.mission.items
-        if running and 0 <= runner.current < len(items) and items[runner.current].command == \
-                Cmd.NAV_RETURN_TO_LAUNCH:
-            self.finished = True              # PX4: the mission ends here, RTL takes over
-            fc.set_mode(Mode.RTL, "mission: return to launch")
-
-    def _new_mission(self) -> bool:
-        """True once for each new mission (upload, clear): nothing reached yet, its feasibility checked."""
-        fc = self.vehicle.fc
-        if fc.mission is self._mission:
-            return False
-        self._mission = fc.mission
-        self.reached, self._reached_repeats, self.finished = -1, REACHED_REPEATS, False
-        self._check_feasible()
-        if fc.mode is Mode.AUTO and fc.mission.items and not self.infeasible:
-            fc.mission_runner.start()         # PX4 flies a mission uploaded in AUTO.MISSION at once
-        return True
-
-    def _check_feasible(self) -> None:
-        """PX4's feasibility check of a new mission (MIS_DIST_1WP), said as PX4's navigator says it."""
-        fc = self.vehicle.fc
-        lat, lon, _ = fc.global_from_local(fc.est.pos) if fc.est.position_ok else fc.home_geo
-        self.infeasible = first_waypoint_too_far(fc.mission.items, lat, lon, self._param("MIS_DIST_1WP"))
-        if self.infeasible:
-            self.bridge.statustext(mav.MAV_SEVERITY_CRITICAL, self.infeasible + "\t")
 
     def mission_current(self, status: VehicleStatus) -> tuple[int, int, int, int]:
         """MISSION_CURRENT as PX4: seq from 0, total = the item count, the mission state and mode."""
@@ -556,26 +491,13 @@ class Px4Flavour(Flavour):
             state = mav.MISSION_STATE_PAUSED
         return seq, status.mission_count, state, mission_mode
 
-    def _back_after_disarm(self) -> None:
-        """Disarmed: back to the mode last chosen that allows arming (PX4's UserModeIntention::onDisarm),
-        so a vehicle that landed in Land or Return can be armed again."""
-        fc = self.vehicle.fc
-        target = self._after_disarm
-        mode = PX4_ACCEPTED[target]
-        self._back_pending = False
-        if self._custom(fc.mode) == target:
-            return
-        if fc.set_mode(mode, "disarmed").ok:
-            self.offboard = target == PX4_OFFBOARD
-            self.requested = (target, mode)
-        else:
-            self._back_pending = True   # e.g. Hold without a position: again once it can be entered
-
     # --- every round -----------------------------------------------------------------------------------
     def pump(self, now: float) -> None:
-        """Keep the reported mode true, boot into Hold, watch the setpoint and pilot streams, end missions at
-        their RTL item, and send the slow repeats (reached item, mission current, current mode). At WATCH_RATE
-        (on the tick count, so a re-run decides at the same ticks)."""
+        """Tell the vehicle the link's wall clock; keep the reported mode true (also after the vehicle
+        returned to the user's mode after a disarm: ``vfc.px4_policy``) and send the slow repeats (reached
+        item, mission current, current mode). At WATCH_RATE (on the tick count, so a re-run reports at the
+        same ticks)."""
+        self.vehicle.link_round(now)   # the link's wall clock for the vehicle's PX4 link failsafes
         if self.bridge.sim.tick % self._watch_ticks:
             return
         fc = self.vehicle.fc
@@ -583,16 +505,10 @@ class Px4Flavour(Flavour):
             self.offboard = False
         if self.requested is not None and self.requested[1] is not fc.mode:
             self.requested = None
-        if not self._booted:   # boot into Hold once there is a position (unless told otherwise first)
-            self._booted = fc.armed or fc.mode is not Mode.STABILIZE or (
-                fc.est.position_ok and fc.set_mode(Mode.GUIDED, "boot: Hold").ok)
-        if not fc.armed and (self._was_armed or (self._back_pending and (
-                fc.est.position_ok or PX4_ACCEPTED[self._after_disarm] not in POSITION_MODES))):
-            self._back_after_disarm()
-        self._was_armed = fc.armed
-        self._watch_setpoints(now)
-        self._watch_pilot(now)
-        self._watch_mission()
+        if self.vehicle.intention_restores != self._restores:   # back in the user's mode after a disarm
+            self._restores = self.vehicle.intention_restores
+            self.requested = (self._after_disarm, PX4_ACCEPTED[self._after_disarm])
+        self._note_mission()
         custom = self._custom(fc.mode)
         if custom != self._reported_mode:
             self._reported_mode = custom

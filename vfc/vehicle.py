@@ -12,9 +12,11 @@ from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 from vfc import modes
+from vfc.failsafe.px4 import STREAM_PERIOD
 from vfc.mission.items import Mission
 from vfc.mission.validate import MissionLimits, MissionRejected, validate_mission
 from vfc.orbit import OrbitRequest, clamp_request
+from vfc.px4_policy import Intention
 from vfc.types import ACCEPTED, CommandResult, Mode, Result, Sticks, VehicleStatus
 
 if TYPE_CHECKING:
@@ -69,6 +71,44 @@ class Vehicle:
             rotor_commands=fc.rotor_commands, failsafes=tuple(sorted(fc.failsafes)), gps_fix=fc.gps_fix,
             prearm_ok=not fc.prearm_failures(), crashed=fc.crashed, wp_distance=wp_dist, xtrack_error=xtrack)
 
+    # --- the MAVLink link (its wall clock; the PX4 link failsafes of vfc.failsafe.px4 count it) ----------
+    def link_round(self, now: float) -> None:
+        """The link's wall clock [s] at a bridge round."""
+        self.fc.link.time = now
+
+    def setpoint_heard(self, now: float) -> None:
+        """A position, velocity or attitude setpoint arrived at wall time ``now`` (flown or not)."""
+        self.fc.link.last_setpoint = now
+
+    def pilot_heard(self, now: float) -> None:
+        """Pilot input (MANUAL_CONTROL, RC override) arrived at wall time ``now``."""
+        self.fc.link.last_pilot = now
+
+    def setpoints_streaming(self, now: float) -> bool:
+        """Setpoints arrive above 2 Hz at wall time ``now`` (PX4 enters OFFBOARD only then)."""
+        return now - self.fc.link.last_setpoint <= STREAM_PERIOD
+
+    @property
+    def offboard(self) -> bool:
+        """Setpoints fly the vehicle (PX4's OFFBOARD, in GUIDED)."""
+        return self.fc.link.offboard
+
+    def set_offboard(self, on: bool) -> None:
+        """Enter (True) or leave OFFBOARD: whether setpoints fly the vehicle."""
+        self.fc.link.offboard = on
+
+    # --- PX4's user mode intention (vfc.px4_policy) -------------------------------------------------------
+    def intend_mode(self, mode: Mode, offboard: bool = False) -> None:
+        """The user chose ``mode`` (with setpoints flying it: OFFBOARD); a PX4-flavoured vehicle returns to it
+        after a disarm. Nothing for other flavours."""
+        if self.fc.habits is not None:
+            self.fc.habits.intend(Intention(mode, offboard))
+
+    @property
+    def intention_restores(self) -> int:
+        """How often a PX4-flavoured vehicle has returned to the chosen mode after a disarm (0 for others)."""
+        return self.fc.habits.restores if self.fc.habits is not None else 0
+
     # --- commands ----------------------------------------------------------------------------------------
     def arm(self, force: bool = False) -> CommandResult:
         """Arm (pre-arm checks unless ``force``)."""
@@ -79,8 +119,17 @@ class Vehicle:
         return self.fc.disarm(force)
 
     def set_mode(self, mode: Mode) -> CommandResult:
-        """Switch flight mode."""
-        return self.fc.set_mode(mode)
+        """Switch flight mode (a PX4-flavoured vehicle may refuse it first: ``vfc.px4_policy``)."""
+        fc = self.fc
+        habits = fc.habits
+        if habits is not None:
+            refused = habits.refuses(fc, mode)
+            if refused is not None:
+                return refused
+        r = fc.set_mode(mode)
+        if r.ok and habits is not None:
+            habits.mode_chosen()
+        return r
 
     def takeoff(self, altitude: float) -> CommandResult:
         """Take off to ``altitude`` metres above home (GUIDED only, as ArduCopter)."""

@@ -2,10 +2,11 @@
 together on one integer tick clock.
 
 Per controller tick (the attitude rate, 400 Hz by default): sample the sensors due at this tick, update
-the estimator, run the controller tasks that are due (attitude every tick, navigation 50 Hz, failsafes
-10 Hz), then hold the rotor commands for one controller period while the physics integrates it at the
-physics rate (zero-order hold; the substeps run in one kernel call). Observers (the MAVLink bridge, the
-log recorder) are called after each tick. Same configuration and seed give the same flight, bit for bit.
+the estimator, run the controller tasks that are due (a PX4 vehicle's policies 50 Hz, attitude every
+tick, navigation 50 Hz, failsafes 10 Hz), then hold the rotor commands for one controller period while
+the physics integrates it at the physics rate (zero-order hold; the substeps run in one kernel call).
+Observers (the MAVLink bridge, the log recorder) are called after each tick. Same configuration and seed
+give the same flight, bit for bit.
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ from vfc.estimator import Estimator, TruthEstimator
 from vfc.flight_controller import FlightController
 from vfc.params import ParamRegistry, ParamSpec, ParamType
 from vfc.scheduler import Scheduler, ticks_per_run
+from vfc.types import Flavour
 from vfc.vehicle import Vehicle
 
 
@@ -90,6 +92,7 @@ class SimConfig:
         start_yaw: initial heading, ENU [rad] (0 = east).
         params: parameter values to set before start (name -> value).
         battery_soc: initial battery state of charge, 0..1.
+        flavour: whose flight policy the controller follows (``vfc.types.Flavour``: failsafe table, habits).
     """
 
     airframe: str = "luukkonen2011"
@@ -105,6 +108,7 @@ class SimConfig:
     start_yaw: float = math.pi / 2
     params: dict[str, float] = field(default_factory=dict)
     battery_soc: float = 1.0
+    flavour: Flavour = Flavour.ARDUPILOT
 
 
 class Simulation:
@@ -129,7 +133,7 @@ class Simulation:
         self.truth_estimator = TruthEstimator(self.quad)
         model = VehicleModel.from_airframe(self.airframe, env.gravity)
         self.fc = FlightController(model, self.params, config.home, config.attitude_rate,
-                                   config.navigation_rate)
+                                   config.navigation_rate, Flavour(config.flavour))
         b = self.battery
         self.fc.set_battery(b.voltage, b.current, b.consumed_mah, b.state_of_charge)
         self.vehicle = Vehicle(self)
@@ -138,6 +142,8 @@ class Simulation:
         self.ctrl_dt = self.ctrl_ticks / self.base_rate
         self.tick = 0
         self.scheduler = Scheduler(self.base_rate, step=self.ctrl_ticks)
+        if self.fc.habits is not None:   # PX4's policies: first in their tick, on the state the last tick left
+            self.scheduler.add("policy", config.navigation_rate, self._policy_task)
         self.scheduler.add("attitude", config.attitude_rate, self._attitude_task)
         self.scheduler.add("navigation", config.navigation_rate, self._navigation_task)
         self.scheduler.add("failsafe", config.failsafe_rate, self._failsafe_task)
@@ -203,6 +209,9 @@ class Simulation:
         return False
 
     # --- tasks ----------------------------------------------------------------------------------------
+    def _policy_task(self, tick: int) -> None:
+        self.fc.policy_update()
+
     def _attitude_task(self, tick: int) -> None:
         self.fc.attitude_update(tick / self.base_rate, self.estimate)
 
