@@ -19,6 +19,7 @@ from collections import deque
 from collections.abc import Callable
 
 from sim.geodesy import Home, LocalTangentPlane
+from sim.rotation import wrap_pi
 from vfc import failsafe
 from vfc.config import ControlConfig
 from vfc.control import fastpath
@@ -387,7 +388,7 @@ class FlightController:
                      climb_rate: float | None, dt: float) -> None:
         """Fly given lean angles and yaw rate, with either a thrust [N] or a held climb rate [m/s] (eq. (23))."""
         est = self.est
-        self._yaw_manual = _wrap(self._yaw_manual + yaw_rate * dt)
+        self._yaw_manual = wrap_pi(self._yaw_manual + yaw_rate * dt)
         lim = self.cfg.limits
         tilt = lim.max_tilt
         roll = max(-tilt, min(tilt, roll))
@@ -474,7 +475,7 @@ class FlightController:
             self._crash_timer = 0.0
             return False
         t, e = self.target, self.est.euler
-        err = max(abs(_wrap(t.roll - e[0])), abs(_wrap(t.pitch - e[1])))
+        err = max(abs(wrap_pi(t.roll - e[0])), abs(wrap_pi(t.pitch - e[1])))
         upside_down = math.cos(e[0]) * math.cos(e[1]) < 0.0
         vx, vy, vz = self.est.vel
         stuck = (t.thrust >= CRASH_THRUST_FRACTION * self.cfg.limits.thrust_max
@@ -505,7 +506,3 @@ class FlightController:
         """Latitude, longitude [deg] and altitude AMSL [m] of an ENU position."""
         lat, lon, _ = self.ltp.geodetic_from_enu(pos[0], pos[1], 0.0)
         return (lat, lon, self.origin.alt_m + pos[2])
-
-
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi

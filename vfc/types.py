@@ -1,5 +1,5 @@
 """Typed values passed between the flight controller and the outside: modes, results, events, estimates,
-pilot input and the status snapshot. ENU world, FLU body, SI units."""
+pilot input (the per-tick snapshot is ``vfc.snapshot.VehicleSnapshot``). ENU world, FLU body, SI units."""
 
 from __future__ import annotations
 
@@ -136,35 +136,3 @@ class AttitudeTarget:
     yaw: float
     yaw_rate: float
     thrust: float
-
-
-@dataclass(frozen=True, slots=True)
-class VehicleStatus:
-    """A read-only snapshot of the vehicle for the outside (telemetry, logs, CLI status line)."""
-
-    time: float
-    mode: Mode
-    armed: bool
-    landed_state: LandedState
-    position: tuple[float, float, float]
-    velocity: tuple[float, float, float]
-    euler: tuple[float, float, float]
-    rates: tuple[float, float, float]
-    home: tuple[float, float, float]            # lat [deg], lon [deg], alt AMSL [m]
-    battery_voltage: float
-    battery_current: float
-    battery_remaining: float                     # [0, 1]
-    battery_consumed_mah: float
-    mission_current: int                         # vfc index of the current item, -1 without a mission
-    mission_count: int
-    target_position: tuple[float, float, float]  # position reference, ENU [m]
-    target_velocity: tuple[float, float, float]
-    target_euler: tuple[float, float, float]
-    target_thrust: float
-    rotor_commands: tuple[float, float, float, float]
-    failsafes: tuple[str, ...]
-    gps_fix: bool
-    prearm_ok: bool
-    crashed: bool
-    wp_distance: float
-    xtrack_error: float

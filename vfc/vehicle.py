@@ -1,108 +1,324 @@
-"""``Vehicle``: the one object the outside (MAVLink bridge, CLI, scripts, tests) talks to.
+"""``Vehicle``: the one object the outside (MAVLink bridge, logs, CLI, scripts, tests) talks to.
 
 A narrow command API in the controller's terms (ENU metres, radians, SI) where every command returns a
-``CommandResult`` (accepted, denied, unsupported, temporarily rejected, failed), and a read-only
-``status()`` snapshot. Commands act at the next controller tick.
+``CommandResult`` (accepted, denied, unsupported, temporarily rejected, failed), and one read-only
+``snapshot()`` per tick (``vfc.snapshot.VehicleSnapshot``). Commands act at the next controller tick.
+
+A vehicle is built from its flight controller and what the harness that runs it injects
+(``VehicleHarness``: the tick clock, the true state, the sensors' report, a task table on the tick clock),
+so vfc never imports the harness and a bridge or a logger can be driven against any object of this shape.
 """
 
 from __future__ import annotations
 
+import functools
 import math
-from collections.abc import Sequence
-from typing import TYPE_CHECKING
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any, TypeVar
 
 from vfc import modes
-from vfc.mission.items import Mission
+from vfc.control import fastpath
+from vfc.flight_controller import FlightController
+from vfc.mission.items import Fence, Mission
 from vfc.mission.validate import MissionLimits, MissionRejected, validate_mission
 from vfc.orbit import OrbitRequest, clamp_request
-from vfc.types import ACCEPTED, CommandResult, Mode, Result, Sticks, VehicleStatus
-
-if TYPE_CHECKING:
-    from vfc.sitl import Simulation
+from vfc.params import ParamRegistry
+from vfc.snapshot import SensorReport, TruthState, VehicleFigures, VehicleSnapshot
+from vfc.tracking import cross_track_error
+from vfc.types import ACCEPTED, CommandResult, Event, Mode, Result, Severity, Sticks
 
 LIMITS = MissionLimits()
 """What a command may ask of the vehicle: the limits a mission is held to (altitude, speed) ..."""
 MAX_TARGET_DISTANCE = 100_000.0
 """... and a GUIDED target at most this far from home [m] (far beyond what the presets' batteries fly)."""
 
+_F = TypeVar("_F", bound=Callable[..., Any])
+
 
 def _finite(*values: float) -> bool:
     return all(math.isfinite(v) for v in values)
 
 
+def _changes(method: _F) -> _F:
+    """A method that may change the vehicle: the snapshot of this tick is built again on the next read."""
+
+    @functools.wraps(method)
+    def wrapper(self: Vehicle, *args: Any, **kwargs: Any) -> Any:
+        try:
+            return method(self, *args, **kwargs)
+        finally:
+            self._snapshot = None
+
+    return wrapper  # type: ignore[return-value]
+
+
+def _no_task(name: str, rate: float, fn: Callable[[int], None]) -> object:
+    raise RuntimeError(f"task {name!r}: this vehicle's harness runs no tasks")
+
+
+@dataclass(frozen=True)
+class VehicleHarness:
+    """What the harness running a vehicle gives it (all but the clock optional).
+
+    Attributes:
+        ticks: the base tick count now (the one clock: simulated time = ticks / tick_rate).
+        tick_rate: base ticks per second [Hz].
+        truth: the true state now (None: no truth, e.g. on real hardware).
+        sensors: which sensors send and their latest samples.
+        battery_cells: cells of the pack in series.
+        add_task: run ``fn(tick)`` at ``rate`` Hz on the tick clock, among the controller's tasks (after them
+            at the same tick); returns a handle for ``remove_task``.
+        remove_task: take a task out.
+        describe: facts a log records about the harness (physics backend, airframe...).
+    """
+
+    ticks: Callable[[], int]
+    tick_rate: float
+    truth: Callable[[], TruthState] | None = None
+    sensors: Callable[[], SensorReport] = SensorReport
+    battery_cells: int = 0
+    add_task: Callable[[str, float, Callable[[int], None]], object] = _no_task
+    remove_task: Callable[[object], None] = lambda task: None
+    describe: Callable[[], dict[str, object]] = field(default=dict)
+
+
 class Vehicle:
-    """Command API and status of one simulated vehicle."""
+    """Command API and per-tick snapshot of one vehicle (see the module docstring).
 
-    def __init__(self, sim: Simulation) -> None:
-        self._sim = sim
-        self.fc = sim.fc
+    Args:
+        controller: its flight controller (private from here on: nothing outside reaches it).
+        harness: what the harness injects (``VehicleHarness``).
+    """
 
-    # --- state -------------------------------------------------------------------------------------------
+    def __init__(self, controller: FlightController, harness: VehicleHarness) -> None:
+        self._fc = controller
+        self._harness = harness
+        self._ticks = harness.ticks
+        self._snapshot: VehicleSnapshot | None = None
+        self._snapshot_key: tuple[int, float] = (-1, math.nan)
+        model = controller.model
+        self._figures = VehicleFigures(model.max_thrust, model.max_rotor_speed, model.mass)
+        controller.listeners.append(self._on_event)
+        controller.params.on_change(self._on_param)
+
+    @property
+    def fc(self) -> FlightController:
+        """The flight controller, for the flight policy still in ``mavlink_bridge.px4`` only (its failsafes,
+        boot into Hold, mission end and refusal, which move into vfc); nothing else may use it."""
+        return self._fc
+
+    # --- clock ---------------------------------------------------------------------------------------------
+    @property
+    def tick(self) -> int:
+        """The base tick count (the harness's clock)."""
+        return self._ticks()
+
+    @property
+    def tick_rate(self) -> float:
+        """Base ticks per second [Hz]."""
+        return self._harness.tick_rate
+
     @property
     def time(self) -> float:
         """Simulated time [s]."""
-        return self._sim.time
+        return self._ticks() / self._harness.tick_rate
 
     @property
-    def params(self):
-        """The parameter registry (read and set parameters here; changes act at the next tick)."""
-        return self._sim.params
+    def time_us(self) -> int:
+        """Simulated time [us], an integer."""
+        return int(self._ticks() * 1_000_000 // self._harness.tick_rate)
 
-    def status(self) -> VehicleStatus:
-        """A snapshot of the vehicle as its controller knows it."""
-        fc = self.fc
+    @property
+    def params(self) -> ParamRegistry:
+        """The parameter registry (read and set parameters here; changes act at the next tick)."""
+        return self._fc.params
+
+    # --- state -------------------------------------------------------------------------------------------
+    def snapshot(self) -> VehicleSnapshot:
+        """The vehicle now: built on the first read of a tick and shared until the next tick or a change
+        (a command, an event, a parameter set)."""
+        key = (self._ticks(), self._fc.time)
+        snap = self._snapshot
+        if snap is None or key != self._snapshot_key:
+            snap = self._snapshot = self._build(key[0])
+            self._snapshot_key = key
+        return snap
+
+    status = snapshot   # the older name
+
+    def _build(self, tick: int) -> VehicleSnapshot:
+        fc = self._fc
+        h = self._harness
         est = fc.est
         ref = fc.guidance.ref
         t = fc.target
         runner = fc.mission_runner
         target = runner._target
-        wp_dist = math.dist(est.pos, target) if target is not None else 0.0
-        xtrack = fc.guidance.leg.cross_track_error(est.pos) if fc.guidance.leg is not None else 0.0
         volt, cur, mah, rem = fc.battery
-        return VehicleStatus(
-            time=self._sim.time, mode=fc.mode, armed=fc.armed, landed_state=fc.landed_state,
-            position=est.pos, velocity=est.vel, euler=est.euler, rates=est.rates, home=fc.home_geo,
+        handler = fc.handler
+        return VehicleSnapshot(
+            time=tick / h.tick_rate, time_us=int(tick * 1_000_000 // h.tick_rate), tick=tick,
+            mode=fc.mode, armed=fc.armed, landed=fc.landed, landed_state=fc.landed_state, taking_off=fc.taking_off,
+            orbiting=bool(getattr(handler, "orbiting", False)),
+            position=est.pos, velocity=est.vel, acceleration=est.acc, euler=est.euler, rates=est.rates,
+            attitude_ok=est.attitude_ok, altitude_ok=est.altitude_ok, position_ok=est.position_ok,
+            home=fc.home_geo, home_local=fc.home_local,
             battery_voltage=volt, battery_current=cur, battery_remaining=rem, battery_consumed_mah=mah,
+            battery_cells=h.battery_cells,
             mission_current=runner.current, mission_count=len(fc.mission.items),
-            target_position=tuple(ref.pos), target_velocity=tuple(ref.vel),
-            target_euler=(t.roll, t.pitch, t.yaw), target_thrust=t.thrust,
+            mission_state=runner.executor.state, mission_paused=runner.paused, mission_target=target,
+            wp_distance=math.dist(est.pos, target) if target is not None else 0.0,
+            xtrack_error=cross_track_error(fc),
+            target_position=tuple(ref.pos), target_velocity=tuple(ref.vel), target_acceleration=tuple(ref.acc),
+            target_heading=ref.yaw, target_euler=(t.roll, t.pitch, t.yaw), target_yaw_rate=t.yaw_rate,
+            target_thrust=t.thrust,
             rotor_commands=fc.rotor_commands, failsafes=tuple(sorted(fc.failsafes)), gps_fix=fc.gps_fix,
-            prearm_ok=not fc.prearm_failures(), crashed=fc.crashed, wp_distance=wp_dist, xtrack_error=xtrack)
+            prearm_ok=not fc.prearm_failures(), crashed=fc.crashed,
+            fence_enabled=bool(int(fc.params["FENCE_ENABLE"])), pilot=fc.pilot,
+            sensors=h.sensors(), truth=h.truth() if h.truth is not None else None, figures=self._figures)
+
+    def _on_event(self, ev: Event) -> None:
+        self._snapshot = None
+
+    def _on_param(self, name: str, old: float, new: float) -> None:
+        self._snapshot = None
+
+    @property
+    def mission(self) -> Mission:
+        """The mission installed (``Mission.items`` empty without one)."""
+        return self._fc.mission
+
+    @property
+    def fence(self) -> Fence | None:
+        """The geofence zones installed (None: none)."""
+        return self._fc.fence
+
+    @property
+    def takeoff_altitude_default(self) -> float:
+        """The altitude a takeoff without one climbs to [m above home] (PILOT_TKOFF_ALT)."""
+        return self._fc.cfg.takeoff_alt_default
+
+    @property
+    def gcs_link_lost(self) -> bool:
+        """Whether the ground-station link is declared lost (``set_gcs_link_lost``)."""
+        return self._fc.gcs_link_lost
+
+    def prearm_failures(self) -> list[str]:
+        """Why the vehicle may not arm now (empty: it may)."""
+        return self._fc.prearm_failures()
+
+    def global_from_local(self, pos: tuple[float, float, float]) -> tuple[float, float, float]:
+        """Latitude, longitude [deg] and altitude AMSL [m] of an ENU position."""
+        return self._fc.global_from_local(pos)
+
+    def local_from_global(self, lat: float, lon: float, alt_rel_home: float) -> tuple[float, float, float]:
+        """ENU position [m] of a latitude/longitude [deg] at an altitude above home [m]."""
+        return self._fc.local_from_global(lat, lon, alt_rel_home)
+
+    def describe(self) -> dict[str, object]:
+        """Facts a log records: the attitude loop's backend and what the harness says of itself."""
+        backend = "c" if fastpath.available() and self._fc.use_fastpath else "python"
+        return {"attitude_backend": backend, **self._harness.describe()}
+
+    # --- events and tasks ----------------------------------------------------------------------------------
+    def add_listener(self, fn: Callable[[Event], None]) -> None:
+        """Call ``fn(event)`` for every event from now on (mode changes, arming, failsafes, mission...)."""
+        self._fc.listeners.append(fn)
+
+    def remove_listener(self, fn: Callable[[Event], None]) -> None:
+        """Stop calling ``fn`` (nothing when it is not listening)."""
+        if fn in self._fc.listeners:
+            self._fc.listeners.remove(fn)
+
+    def add_task(self, name: str, rate: float, fn: Callable[[int], None]) -> object:
+        """Run ``fn(tick)`` at ``rate`` Hz of simulated time, after the controller's tasks of the tick."""
+        return self._harness.add_task(name, rate, fn)
+
+    def remove_task(self, task: object) -> None:
+        """Take out a task ``add_task`` returned."""
+        self._harness.remove_task(task)
+
+    @_changes
+    def report(self, severity: Severity, text: str, kind: str = "info") -> None:
+        """Raise an event from outside (a signing change, dropped frames): listeners and the log hear it."""
+        self._fc.emit(severity, text, kind)
+
+    @_changes
+    def set_gcs_link_watched(self) -> None:
+        """The ground-station link is watched outside (a MAVLink bridge on wall time): the GCS failsafe
+        follows ``set_gcs_link_lost`` instead of counting simulated time since ``gcs_heartbeat``."""
+        self._fc.gcs_link_external = True
+
+    def set_gcs_link_lost(self, lost: bool) -> None:
+        """Declare the ground-station link lost (True) or back (False)."""
+        if lost != self._fc.gcs_link_lost:
+            self._fc.gcs_link_lost = lost
+            self._snapshot = None
+
+    @_changes
+    def set_takeoff_on_setpoint(self, on: bool) -> None:
+        """A GUIDED position target above the ground takes off towards it (PX4's OFFBOARD) when on;
+        ArduCopter needs a takeoff first."""
+        self._fc.takeoff_on_setpoint = on
+
+    @_changes
+    def hold_position_here(self) -> None:
+        """Stop where the vehicle is, smoothly (the reference starts on it), and hold."""
+        self._fc.hold_position_here()
+
+    @_changes
+    def set_fence(self, fence: Fence | None) -> CommandResult:
+        """Install geofence zones (None or no zones: no fence)."""
+        self._fc.fence = fence if fence is not None and fence.zones else None
+        return ACCEPTED
+
+    @_changes
+    def clear_mission(self) -> CommandResult:
+        """Remove the mission."""
+        return self._fc.set_mission(Mission(items=()))
 
     # --- commands ----------------------------------------------------------------------------------------
+    @_changes
     def arm(self, force: bool = False) -> CommandResult:
         """Arm (pre-arm checks unless ``force``)."""
-        return self.fc.arm(force)
+        return self._fc.arm(force)
 
+    @_changes
     def disarm(self, force: bool = False) -> CommandResult:
         """Disarm (in the air only with ``force``)."""
-        return self.fc.disarm(force)
+        return self._fc.disarm(force)
 
+    @_changes
     def set_mode(self, mode: Mode) -> CommandResult:
         """Switch flight mode."""
-        return self.fc.set_mode(mode)
+        return self._fc.set_mode(mode)
 
+    @_changes
     def takeoff(self, altitude: float) -> CommandResult:
         """Take off to ``altitude`` metres above home (GUIDED only, as ArduCopter)."""
-        fc = self.fc
+        fc = self._fc
         if fc.mode is not Mode.GUIDED:
             return CommandResult(Result.DENIED, f"takeoff needs GUIDED mode (mode is {fc.mode.value})")
         if not _finite(altitude) or altitude <= 0:
             return CommandResult(Result.DENIED, f"takeoff altitude {altitude} must be > 0")
         return fc.start_takeoff(altitude)
 
+    @_changes
     def land(self) -> CommandResult:
         """Land here (LAND mode)."""
-        return self.fc.set_mode(Mode.LAND)
+        return self._fc.set_mode(Mode.LAND)
 
+    @_changes
     def return_to_launch(self) -> CommandResult:
         """Return home and land (RTL mode)."""
-        return self.fc.set_mode(Mode.RTL)
+        return self._fc.set_mode(Mode.RTL)
 
     def _guided(self) -> modes.Guided | None:
-        h = self.fc.handler
+        h = self._fc.handler
         return h if isinstance(h, modes.Guided) else None
 
+    @_changes
     def goto(self, position: tuple[float, float, float], yaw: float | None = None) -> CommandResult:
         """GUIDED: fly to ``position`` (ENU, m from the local origin); ``yaw`` [rad ENU] optional."""
         g = self._guided()
@@ -118,7 +334,7 @@ class Vehicle:
     def _out_of_reach(self, what: str, position: tuple[float, float, float]) -> str | None:
         """Why ``position`` (ENU) is too far from home (``MAX_TARGET_DISTANCE``) or above or below it
         (``LIMITS.max_altitude``) for a command; None when it is within reach."""
-        hx, hy, hz = self.fc.home_local
+        hx, hy, hz = self._fc.home_local
         distance, height = math.hypot(position[0] - hx, position[1] - hy), position[2] - hz
         if distance > MAX_TARGET_DISTANCE:
             return f"{what} {distance:.4g} m from home, beyond the {MAX_TARGET_DISTANCE:g} m limit"
@@ -126,13 +342,15 @@ class Vehicle:
             return f"{what} {height:.4g} m above home, outside +-{LIMITS.max_altitude:g} m"
         return None
 
+    @_changes
     def goto_global(self, lat: float, lon: float, alt_rel_home: float,
                     yaw: float | None = None) -> CommandResult:
         """GUIDED: fly to a latitude/longitude [deg] at an altitude above home [m]."""
         if not _finite(lat, lon, alt_rel_home) or not (-90 <= lat <= 90 and -180 <= lon <= 180):
             return CommandResult(Result.DENIED, f"invalid target {lat}, {lon}, {alt_rel_home}")
-        return self.goto(self.fc.local_from_global(lat, lon, alt_rel_home), yaw)
+        return self.goto(self._fc.local_from_global(lat, lon, alt_rel_home), yaw)
 
+    @_changes
     def set_velocity(self, velocity: tuple[float, float, float], yaw: float | None = None,
                      yaw_rate: float | None = None) -> CommandResult:
         """GUIDED: fly at ``velocity`` (ENU, m/s) for 3 s unless refreshed."""
@@ -147,6 +365,7 @@ class Vehicle:
                                                 f"{LIMITS.max_speed:g} m/s limit")
         return g.velocity(velocity, yaw, yaw_rate)
 
+    @_changes
     def orbit(self, req: OrbitRequest, max_radius: float) -> CommandResult:
         """GUIDED: fly PX4's Orbit (vfc.orbit), the radius at most ``max_radius`` [m]."""
         g = self._guided()
@@ -159,6 +378,7 @@ class Vehicle:
             return CommandResult(Result.DENIED, why)
         return g.start_orbit(clamp_request(req, max_radius))
 
+    @_changes
     def set_attitude(self, roll: float, pitch: float, yaw: float, thrust_fraction: float) -> CommandResult:
         """GUIDED: fly given angles [rad] and thrust fraction [0, 1] for 1 s unless refreshed."""
         g = self._guided()
@@ -168,19 +388,21 @@ class Vehicle:
             return CommandResult(Result.DENIED, "attitude target not finite or thrust outside [0, 1]")
         return g.attitude(roll, pitch, yaw, thrust_fraction)
 
+    @_changes
     def set_sticks(self, sticks: Sticks) -> CommandResult:
         """Pilot input (roll, pitch, yaw in [-1, 1], throttle in [0, 1])."""
         vals = (sticks.roll, sticks.pitch, sticks.yaw, sticks.throttle)
         if not _finite(*vals) or not all(-1.0 <= v <= 1.0 for v in vals) or sticks.throttle < 0.0:
             return CommandResult(Result.DENIED, "stick values outside their range")
-        self.fc.set_sticks(sticks)
+        self._fc.set_sticks(sticks)
         return ACCEPTED
 
+    @_changes
     def set_rc_channels(self, pwms: Sequence[int]) -> CommandResult:
         """RC channels 1.. from a ground station (RC_CHANNELS_OVERRIDE): a PWM in 800..2200 overrides its
         channel (0 and 65535 do not). The channels RCMAP_* names make the sticks (``vfc.rc_input``), channel
         FLTMODE_CH is the mode switch. DENIED when no channel is overridden."""
-        fc = self.fc
+        fc = self._fc
         if not any(800 <= pwm <= 2200 for pwm in pwms):
             return CommandResult(Result.DENIED, "no channel overridden")
         fc.rc.override(pwms, fc.time)
@@ -189,6 +411,7 @@ class Vehicle:
             fc.set_sticks(sticks)
         return ACCEPTED
 
+    @_changes
     def set_speed(self, speed: float, kind: int = 1) -> CommandResult:
         """Change the speed of waypoint legs [m/s] (DO_CHANGE_SPEED): horizontal (``kind`` 0 or 1), climb (2)
         or descent (3); -2 restores the parameter's speed. At most the speed a mission's DO_CHANGE_SPEED may
@@ -196,23 +419,25 @@ class Vehicle:
         top = LIMITS.max_speed
         if speed != -2.0 and (not _finite(speed) or not 0 < speed <= top):
             return CommandResult(Result.DENIED, f"speed {speed:g} m/s must be in (0, {top:g}]")
-        self.fc.mission_runner.change_speed(kind, speed)
+        self._fc.mission_runner.change_speed(kind, speed)
         return ACCEPTED
 
+    @_changes
     def set_yaw(self, heading: float | None, rate: float = 0.0) -> CommandResult:
         """Turn to ``heading`` [rad ENU] (CONDITION_YAW) in position modes."""
         if heading is not None and not _finite(heading):
             return CommandResult(Result.DENIED, "heading not finite")
-        if self.fc.landed:
+        if self._fc.landed:
             return CommandResult(Result.TEMPORARILY_REJECTED, "not flying")
-        self.fc.guidance.face(heading, rate)
+        self._fc.guidance.face(heading, rate)
         return ACCEPTED
 
+    @_changes
     def set_home(self, lat: float | None = None, lon: float | None = None,
                  alt_amsl: float | None = None) -> CommandResult:
         """Set home to the current position (no arguments) or to a location within reach of the current home
         (as a GUIDED target must be)."""
-        fc = self.fc
+        fc = self._fc
         if lat is None or lon is None or alt_amsl is None:
             fc.home_local = fc.est.pos
         else:
@@ -226,17 +451,19 @@ class Vehicle:
         fc.home_geo = fc.global_from_local(fc.home_local)
         return ACCEPTED
 
+    @_changes
     def upload_mission(self, mission: Mission) -> CommandResult:
         """Validate and install a mission; an invalid one is refused and the current mission kept."""
         try:
             validate_mission(mission)
         except MissionRejected as err:
             return CommandResult(Result.DENIED, str(err))
-        return self.fc.set_mission(mission)
+        return self._fc.set_mission(mission)
 
+    @_changes
     def start_mission(self, first: int = 0) -> CommandResult:
         """Start the mission at item ``first`` in AUTO (MISSION_START)."""
-        fc = self.fc
+        fc = self._fc
         if not fc.mission.items:
             return CommandResult(Result.DENIED, "no mission")
         if not 0 <= first < len(fc.mission.items):
@@ -244,29 +471,34 @@ class Vehicle:
         fc.mission_runner.set_current(first)
         return fc.set_mode(Mode.AUTO)
 
+    @_changes
     def resume_mission(self) -> CommandResult:
         """MISSION_START as ArduCopter's: switch to AUTO and start the mission, or resume it where it
         stopped (from the first item once it was complete)."""
-        fc = self.fc
+        fc = self._fc
         r = fc.set_mode(Mode.AUTO)
         if r.ok and not fc.mission_runner.running:
             fc.mission_runner.start()
         return r
 
+    @_changes
     def pause(self) -> CommandResult:
         """Stop on the track and hold (AUTO on the way to a waypoint, GUIDED); DO_PAUSE_CONTINUE 0."""
-        return self.fc.handler.pause()
+        return self._fc.handler.pause()
 
+    @_changes
     def resume(self) -> CommandResult:
         """Carry on after ``pause``; DO_PAUSE_CONTINUE 1."""
-        return self.fc.handler.resume()
+        return self._fc.handler.resume()
 
+    @_changes
     def set_mission_current(self, index: int) -> CommandResult:
         """Make mission item ``index`` current."""
-        if not self.fc.mission_runner.set_current(index):
+        if not self._fc.mission_runner.set_current(index):
             return CommandResult(Result.DENIED, f"no mission item {index}")
         return ACCEPTED
 
+    @_changes
     def gcs_heartbeat(self) -> None:
         """A ground-station heartbeat arrived (feeds the FS_GCS_ENABLE failsafe)."""
-        self.fc.gcs_heartbeat()
+        self._fc.gcs_heartbeat()

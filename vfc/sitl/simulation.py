@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
@@ -28,7 +28,8 @@ from vfc.estimator import Estimator, TruthEstimator
 from vfc.flight_controller import FlightController
 from vfc.params import ParamRegistry, ParamSpec, ParamType
 from vfc.scheduler import Scheduler, ticks_per_run
-from vfc.vehicle import Vehicle
+from vfc.snapshot import SensorReport, TruthState
+from vfc.vehicle import Vehicle, VehicleHarness
 
 
 # Simulation-side parameters, as ArduPilot SITL names them: faults and weather a test can inject. Their range
@@ -132,7 +133,6 @@ class Simulation:
                                    config.navigation_rate)
         b = self.battery
         self.fc.set_battery(b.voltage, b.current, b.consumed_mah, b.state_of_charge)
-        self.vehicle = Vehicle(self)
         self.base_rate = config.physics_rate
         self.ctrl_ticks = ticks_per_run("attitude", config.attitude_rate, self.base_rate)
         self.ctrl_dt = self.ctrl_ticks / self.base_rate
@@ -149,6 +149,29 @@ class Simulation:
         self._sim_param_version = -1
         self._was_armed = False
         self._apply_sim_params()
+        self.vehicle = Vehicle(self.fc, VehicleHarness(
+            ticks=lambda: self.tick, tick_rate=self.base_rate, truth=self.truth_state,
+            sensors=self.sensor_report, battery_cells=self.battery.config.cells,
+            add_task=self.scheduler.add, remove_task=self.scheduler.remove, describe=self._describe))
+
+    # --- what the vehicle is told ------------------------------------------------------------------------
+    def truth_state(self) -> TruthState:
+        """The airframe's true state now."""
+        q = self.quad
+        s = q.state
+        return TruthState(position=(s[0], s[1], s[2]), velocity=(s[3], s[4], s[5]), quaternion=(s[6], s[7], s[8], s[9]),
+                          euler=q.euler, body_rates=(s[10], s[11], s[12]), rotor_speeds=(s[13], s[14], s[15], s[16]),
+                          specific_force=q.specific_force, wind=q.wind, on_ground=q.on_ground, crashed=q.crashed)
+
+    def sensor_report(self) -> SensorReport:
+        """Which sensors send and their latest samples."""
+        sn = self.sensors
+        return SensorReport(imu_enabled=sn.imu.enabled, baro_enabled=sn.baro.enabled, gps_enabled=sn.gps.enabled,
+                            mag_enabled=sn.mag.enabled, imu=self.last_imu, baro=self.last_baro, gps=self.last_gps,
+                            mag=self.last_mag)
+
+    def _describe(self) -> dict[str, object]:
+        return {"physics_backend": self.quad.backend, "airframe": asdict(self.airframe)}
 
     # --- the clock ------------------------------------------------------------------------------------
     @property
