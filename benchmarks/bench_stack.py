@@ -58,7 +58,7 @@ def fly(with_bridge: bool, log_path: Path | None = None,
     if log_path is not None:
         from logs.writer import FlightLogger
 
-        logger = FlightLogger(log_path, sim, {"benchmark": "bench_stack"})
+        logger = FlightLogger(log_path, sim.vehicle, {"benchmark": "bench_stack"})
     sink = bridge = None
     if with_bridge:
         from mavlink_bridge.bridge import MavlinkBridge
@@ -66,7 +66,7 @@ def fly(with_bridge: bool, log_path: Path | None = None,
 
         sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         sink.bind(("127.0.0.1", 0))
-        bridge = MavlinkBridge(sim, [LinkSpec("udpout", "127.0.0.1", sink.getsockname()[1])])
+        bridge = MavlinkBridge(sim.vehicle, [LinkSpec("udpout", "127.0.0.1", sink.getsockname()[1])])
         sim.observers.append(lambda _s: bridge.pump())
     v = sim.vehicle
     assert v.upload_mission(square_mission()).ok

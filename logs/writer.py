@@ -1,14 +1,14 @@
 """``FlightLogger``: one MCAP file per run, written while the vehicle flies.
 
-It observes the simulation (after every controller tick), the controller's events, the parameter registry
-and the MAVLink bridge's traffic; nothing in ``sim`` or ``vfc`` knows it exists. Cost control (the log may
+It observes one ``vfc.vehicle.Vehicle`` (its per-tick snapshot, truth included, its events, its parameter
+registry) and the MAVLink bridge's traffic; nothing in ``sim`` or ``vfc`` knows it exists. Cost control (the log may
 take at most a tenth of a run's time at ``--speedup max``): the numeric channels are pre-packed ``float64``
 ROS 1 messages (one ``struct.pack`` each, added to the chunk by ``logs.mcap_fast.FastWriter`` in one more
 pack) written at ``rate`` Hz of simulated time (state, estimate, setpoint, motors: 20 Hz by default) or
 10 Hz (sensors, status), rates chosen by measurement (see BENCHMARKS.md; the controller runs at 400);
 ``/tf`` and ``/vehicle/gps`` at 5 Hz as Foxglove JSON; MAVLink frames as they cross the wire;
-events and parameter changes as they happen. The logger's writes are tasks on the simulation's own
-scheduler, so the ticks that log nothing cost nothing.
+events and parameter changes as they happen. The logger's writes are tasks on the vehicle's own tick
+clock (``Vehicle.add_task``), so the ticks that log nothing cost nothing.
 
 Nothing lost: the open chunk is closed and written at least once per simulated second and at every mode
 change, so a killed run keeps everything up to the last flush; ``close`` (also on SIGTERM and Ctrl-C, via
@@ -29,7 +29,6 @@ import platform
 import struct
 import sys
 import time
-from dataclasses import asdict
 from pathlib import Path
 from typing import BinaryIO
 
@@ -38,12 +37,11 @@ from mcap.writer import CompressionType
 from logs import channels as ch
 from logs.mcap_fast import FastWriter
 from sim.rotation import wrap_pi
-from sim.sensors import GpsFix
 from vfc import __version__
-from vfc.control import fastpath
 from vfc.mission.items import Mission
-from vfc.tracking import cross_track_error
+from vfc.snapshot import VehicleSnapshot
 from vfc.types import Event
+from vfc.vehicle import Vehicle
 
 log = logging.getLogger("vfc.logs")
 
@@ -64,14 +62,19 @@ _GPS_JSON = ('{{"timestamp":{{"sec":{0},"nsec":{1}}},"frame_id":"gps","latitude"
 _STATE_PACK = ch.STATE.packer.pack
 
 
-def state_message(sim) -> bytes:
-    """The ``/vehicle/state`` message (``channels.STATE``) of the simulation as it is now: what the log
-    writes and what a re-simulation compares with it, byte for byte."""
-    q = sim.quad
-    s, e = q.state, q.euler
+NO_GPS_FIX = 0.0   # GPS_FIX_TYPE_NO_GPS: /vehicle/sensors before the first GPS sample
+
+
+def state_message(snap: VehicleSnapshot) -> bytes:
+    """The ``/vehicle/state`` message (``channels.STATE``) of a snapshot's true state: what the log writes
+    and what a re-simulation compares with it, byte for byte."""
+    q = snap.truth
+    if q is None:
+        raise ValueError("no true state: this vehicle's harness gives none")
+    p, v, e, r, qt = q.position, q.velocity, q.euler, q.body_rates, q.quaternion
     sf, wind = q.specific_force, q.wind
-    return _STATE_PACK(sim.time, s[0], s[1], s[2], s[3], s[4], s[5], e[0], e[1], e[2], s[10], s[11], s[12],
-                       s[6], s[7], s[8], s[9], sf[0], sf[1], sf[2], wind[0], wind[1], wind[2],
+    return _STATE_PACK(snap.time, p[0], p[1], p[2], v[0], v[1], v[2], e[0], e[1], e[2], r[0], r[1], r[2],
+                       qt[0], qt[1], qt[2], qt[3], sf[0], sf[1], sf[2], wind[0], wind[1], wind[2],
                        float(q.on_ground), float(q.crashed))
 
 
@@ -111,16 +114,18 @@ class FlightLogger:
     Args:
         path: the file to write (its directory is created; an existing file is never overwritten: the log
             goes to ``<stem>_2.mcap`` and so on, and ``path`` says where).
-        sim: the ``vfc.sitl.Simulation`` to record.
+        vehicle: the ``vfc.vehicle.Vehicle`` to record (its snapshot's true state fills ``/vehicle/state``
+            and ``/tf``; a vehicle without one has neither).
         run: what rebuilds the run (airframe, home, seed, command line...), stored as metadata ``run``.
         rate: numeric channels' rate [Hz of simulated time]; must divide the controller rate.
         compression: chunk compression ("zstd", "lz4" or "none").
     """
 
-    def __init__(self, path: str | os.PathLike[str], sim, run: dict[str, object], rate: float = DEFAULT_RATE,
+    def __init__(self, path: str | os.PathLike[str], vehicle: Vehicle, run: dict[str, object],
+                 rate: float = DEFAULT_RATE,
                  compression: str = "lz4") -> None:
         self.path = Path(path)
-        self.sim = sim
+        self.vehicle = vehicle
         self.error: str | None = None
         self.counts: dict[str, int] = {}
         self._time_base = time.time_ns()
@@ -138,14 +143,14 @@ class FlightLogger:
         self._register()
         self._metadata(run)
         self._flush()
-        # Scheduled on the simulation's own tick clock: nothing runs on the ticks that log nothing.
-        add = sim.scheduler.add
+        # Scheduled on the vehicle's own tick clock: nothing runs on the ticks that log nothing.
+        add = vehicle.add_task
         self._tasks = [add("log.numeric", self._numeric_rate, self._numeric_task),
-                       add("log.slow", SLOW_RATE, lambda _tick: self._slow(self.sim)),
+                       add("log.slow", SLOW_RATE, lambda _tick: self._slow(vehicle.snapshot())),
                        add("log.tf", TF_RATE, self._tf_task), add("log.gps", GPS_RATE, self._gps_task),
                        add("log.flush", 1.0 / FLUSH_PERIOD, lambda _tick: self._flush())]
-        sim.fc.listeners.append(self._on_event)
-        self._unsubscribe = sim.params.on_change(self._on_param)
+        vehicle.add_listener(self._on_event)
+        self._unsubscribe = vehicle.params.on_change(self._on_param)
 
     # --- setup -------------------------------------------------------------------------------------------
     def _register(self) -> None:
@@ -165,20 +170,24 @@ class FlightLogger:
             self._channel[topic] = w.register_channel(topic, "json", sid)
 
     def _metadata(self, run: dict[str, object]) -> None:
-        sim = self.sim
+        vehicle = self.vehicle
+        facts = vehicle.describe()
         meta_run = {k: json.dumps(v) for k, v in run.items()}
         meta_run.update({
-            "vfc_version": __version__, "python": platform.python_version(), "physics_backend": sim.quad.backend,
-            "attitude_backend": "c" if fastpath.available() and sim.fc.use_fastpath else "python",
+            "vfc_version": __version__, "python": platform.python_version(),
+            "physics_backend": str(facts.get("physics_backend", "none")),
+            "attitude_backend": str(facts["attitude_backend"]),
             "time_base_ns": str(self._time_base), "command_line": json.dumps(sys.argv),
             "log_rate_hz": str(self._numeric_rate),
             "log_slow_rate_hz": str(SLOW_RATE),
         })
         w = self._writer
         w.add_metadata("run", meta_run)
-        w.add_metadata("airframe", {k: json.dumps(v) for k, v in asdict(sim.airframe).items()})
-        w.add_metadata("params", {name: repr(value) for name, value in sim.params.snapshot().items()})
-        lat, lon, alt = sim.fc.home_geo
+        airframe = facts.get("airframe", {})
+        assert isinstance(airframe, dict)
+        w.add_metadata("airframe", {k: json.dumps(v) for k, v in airframe.items()})
+        w.add_metadata("params", {name: repr(value) for name, value in vehicle.params.snapshot().items()})
+        lat, lon, alt = vehicle.snapshot().home
         w.add_metadata("home", {"lat": repr(lat), "lon": repr(lon), "alt": repr(alt)})
         w.add_metadata("channels", {c.topic: c.doc for c in ch.NUMERIC_CHANNELS})
 
@@ -221,18 +230,22 @@ class FlightLogger:
         return {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}
 
     def _numeric_task(self, _tick: int) -> None:
-        sim = self.sim
-        if sim.fc.mission is not self._mission:
-            self._mission = sim.fc.mission
-            self.record_mission(sim.fc.mission, sim.time)
-        self._numeric(sim)
+        vehicle = self.vehicle
+        snap = vehicle.snapshot()
+        if vehicle.mission is not self._mission:
+            self._mission = vehicle.mission
+            self.record_mission(vehicle.mission, snap.time)
+        self._numeric(snap)
 
     def _tf_task(self, _tick: int) -> None:
-        self._tf(self.sim)
+        snap = self.vehicle.snapshot()
+        if snap.truth is not None:
+            self._tf(snap)
 
     def _gps_task(self, _tick: int) -> None:
-        if self.sim.last_gps is not None:
-            self._gps(self.sim)
+        snap = self.vehicle.snapshot()
+        if snap.sensors.gps is not None:
+            self._gps(snap)
 
     def _emit(self, t: float, messages: list[tuple[str, bytes]]) -> None:
         """Write one tick's messages with one timestamp and one error guard (the per-message cost is the
@@ -248,35 +261,37 @@ class FlightLogger:
         except OSError as err:
             self._fail(err)
 
-    def _numeric(self, sim) -> None:
+    def _numeric(self, snap: VehicleSnapshot) -> None:
         """The fast numeric channels: state, estimate, setpoint, motors."""
-        t = sim.time
-        q, fc, est = sim.quad, sim.fc, sim.estimate
+        t = snap.time
+        q = snap.truth
         pk = self._packers
-        s = q.state
-        e = q.euler
-        p, v, a, ee, r = est.pos, est.vel, est.acc, est.euler, est.rates
-        ref, tg = fc.guidance.ref, fc.target
-        c, w = fc.rotor_commands, q.rotor_speeds
-        self._emit(t, [
-            ("/vehicle/state", state_message(sim)),
+        nan = math.nan
+        tp, tv, e, w = (q.position, q.velocity, q.euler, q.rotor_speeds) if q is not None else \
+            ((nan,) * 3, (nan,) * 3, (nan,) * 3, (nan,) * 4)
+        p, v, a, ee, r = snap.position, snap.velocity, snap.acceleration, snap.euler, snap.rates
+        rp, rv, ra, tg = snap.target_position, snap.target_velocity, snap.target_acceleration, snap.target_euler
+        c = snap.rotor_commands
+        messages = [("/vehicle/state", state_message(snap))] if q is not None else []
+        messages += [
             ("/vehicle/estimate", pk["/vehicle/estimate"](
                 t, p[0], p[1], p[2], v[0], v[1], v[2], a[0], a[1], a[2], ee[0], ee[1], ee[2], r[0], r[1], r[2],
-                float(est.attitude_ok), float(est.altitude_ok), float(est.position_ok),
-                p[0] - s[0], p[1] - s[1], p[2] - s[2], v[0] - s[3], v[1] - s[4], v[2] - s[5],
+                float(snap.attitude_ok), float(snap.altitude_ok), float(snap.position_ok),
+                p[0] - tp[0], p[1] - tp[1], p[2] - tp[2], v[0] - tv[0], v[1] - tv[1], v[2] - tv[2],
                 wrap_pi(ee[0] - e[0]), wrap_pi(ee[1] - e[1]), wrap_pi(ee[2] - e[2]))),
             ("/vehicle/setpoint", pk["/vehicle/setpoint"](
-                t, ref.pos[0], ref.pos[1], ref.pos[2], ref.vel[0], ref.vel[1], ref.vel[2], ref.acc[0], ref.acc[1],
-                ref.acc[2], tg.roll, tg.pitch, tg.yaw, tg.yaw_rate, tg.thrust)),
+                t, rp[0], rp[1], rp[2], rv[0], rv[1], rv[2], ra[0], ra[1], ra[2], tg[0], tg[1], tg[2],
+                snap.target_yaw_rate, snap.target_thrust)),
             ("/vehicle/motors", pk["/vehicle/motors"](t, c[0], c[1], c[2], c[3], w[0], w[1], w[2], w[3])),
-        ])
+        ]
+        self._emit(t, messages)
 
-    def _slow(self, sim) -> None:
+    def _slow(self, snap: VehicleSnapshot) -> None:
         """The slow numeric channels: sensors (their latest samples) and status."""
-        t = sim.time
-        q, fc, est = sim.quad, sim.fc, sim.estimate
+        t = snap.time
         pk = self._packers
-        imu, baro, gps, mag = sim.last_imu, sim.last_baro, sim.last_gps, sim.last_mag
+        sn = snap.sensors
+        imu, baro, gps, mag = sn.imu, sn.baro, sn.gps, sn.mag
         nan = math.nan
         g = imu.gyro if imu is not None else (nan, nan, nan)
         ac = imu.accel if imu is not None else (nan, nan, nan)
@@ -285,34 +300,35 @@ class FlightLogger:
             gv = gps.velocity
             gps_vals = (float(gps.fix_type), gps.lat_deg, gps.lon_deg, gps.alt_m, gv[0], gv[1], gv[2])
         else:
-            gps_vals = (float(GpsFix.NO_GPS), nan, nan, nan, nan, nan, nan)
+            gps_vals = (NO_GPS_FIX, nan, nan, nan, nan, nan, nan)
         m = mag.field_gauss if mag is not None else (nan, nan, nan)
-        volt, cur, mah, rem = fc.battery
         bits = 0
-        for name in fc.failsafes:
+        for name in snap.failsafes:
             bits |= ch.FAILSAFE_BITS.get(name, 0)
-        runner = fc.mission_runner
-        target = runner._target
+        crashed = snap.truth.crashed if snap.truth is not None else snap.crashed
         self._emit(t, [
             ("/vehicle/sensors", pk["/vehicle/sensors"](
                 t, g[0], g[1], g[2], ac[0], ac[1], ac[2], bp, ba, *gps_vals, m[0], m[1], m[2],
                 mag.heading if mag is not None else nan)),
             ("/vehicle/status", pk["/vehicle/status"](
-                t, float(ch.MODES.index(fc.mode)), float(fc.armed), float(ch.LANDED_STATES.index(fc.landed_state)),
-                volt, cur, rem, mah, float(runner.current), float(len(fc.mission.items)), float(bits),
-                float(fc.gps_fix), float(q.crashed), cross_track_error(fc),
-                math.dist(est.pos, target) if target is not None else 0.0)),
+                t, float(ch.MODES.index(snap.mode)), float(snap.armed),
+                float(ch.LANDED_STATES.index(snap.landed_state)), snap.battery_voltage, snap.battery_current,
+                snap.battery_remaining, snap.battery_consumed_mah, float(snap.mission_current),
+                float(snap.mission_count), float(bits), float(snap.gps_fix), float(crashed), snap.xtrack_error,
+                snap.wp_distance)),
         ])
 
-    def _tf(self, sim) -> None:
-        s, t = sim.quad.state, sim.time
+    def _tf(self, snap: VehicleSnapshot) -> None:
+        assert snap.truth is not None
+        p, q, t = snap.truth.position, snap.truth.quaternion, snap.time
         ns = self._ns(t)
         # foxglove.FrameTransform as JSON, formatted directly (json.dumps costs four times as much).
-        self._write("/tf", t, _TF_JSON.format(ns // 1_000_000_000, ns % 1_000_000_000, s[0], s[1], s[2], s[7], s[8],
-                                              s[9], s[6]).encode())
+        self._write("/tf", t, _TF_JSON.format(ns // 1_000_000_000, ns % 1_000_000_000, p[0], p[1], p[2], q[1], q[2],
+                                              q[3], q[0]).encode())
 
-    def _gps(self, sim) -> None:
-        g, t = sim.last_gps, sim.time
+    def _gps(self, snap: VehicleSnapshot) -> None:
+        g, t = snap.sensors.gps, snap.time
+        assert g is not None
         if not math.isfinite(g.lat_deg):
             return
         var_h, var_v = g.eph * g.eph, g.epv * g.epv
@@ -325,18 +341,18 @@ class FlightLogger:
         # carries the controller's last tick time, one tick before the frame that caused it (logged at the
         # simulation's time); stamping it at the later of the two keeps cause before effect and the file in
         # log-time order (mcap doctor --strict-message-order).
-        t = max(ev.time, self.sim.time)
+        t = max(ev.time, self.vehicle.time)
         self._write_json("/events", t, {
             "timestamp": self._stamp(t), "level": ch.LOG_LEVEL.get(int(ev.severity), 2), "message": ev.text,
             "name": ch.EVENT_PROCESS, "file": "", "line": 0})
         self._write_json("/vehicle/events", t, {
             "t": t, "severity": int(ev.severity), "kind": ev.kind, "item": ev.index if ev.index >= 0 else None,
-            "mission_current": self.sim.fc.mission_runner.current, "text": ev.text})
+            "mission_current": self.vehicle.snapshot().mission_current, "text": ev.text})
         if ev.kind == "mode":
             self._flush()   # a mode change is a moment a user will look for: on disk at once
 
     def _on_param(self, name: str, old: float, new: float) -> None:
-        t = self.sim.time
+        t = self.vehicle.time
         self._write(ch.PARAM_TOPIC, t, ch.pack_param_change(t, name, float(old), float(new)))
 
     def record_mission(self, mission: Mission, t: float) -> None:
@@ -349,7 +365,7 @@ class FlightLogger:
         self._write("/mission", t, json.dumps(body, allow_nan=False).encode())
         if self.error is None:
             lines = ["QGC WPL 110"]
-            home = mission.home or self.sim.fc.home_geo
+            home = mission.home or self.vehicle.snapshot().home
             lines.append(f"0\t0\t0\t16\t0\t0\t0\t0\t{home[0]:.8f}\t{home[1]:.8f}\t{home[2]:.3f}\t1")
             for i, it in enumerate(mission.items, start=1):
                 p1 = it.param1 + 1 if it.command == 177 else it.param1   # DO_JUMP targets a WPL seq
@@ -366,13 +382,13 @@ class FlightLogger:
 
     def link_state(self, gcs_lost: bool) -> None:
         """The bridge declared the ground-station link lost (True) or back (False) at this tick."""
-        t = self.sim.time
+        t = self.vehicle.time
         self._write(ch.LINK_TOPIC, t, struct.pack("<dd", t, float(gcs_lost)))
 
     def mavlink(self, direction: str, link: int, peer: str, msg, data: bytes, wall_time: float) -> None:
         """One MAVLink message in (``"in"``) or out (``"out"``), with its wire bytes."""
         topic = "/mavlink/in" if direction == "in" else "/mavlink/out"
-        t = self.sim.time
+        t = self.vehicle.time
         msgid, sysid, compid = msg.get_msgId(), msg.get_srcSystem(), msg.get_srcComponent()
         if msgid < 0:   # a message id the dialect does not know (pymavlink's MAVLink_unknown): from the frame
             msgid, sysid, compid = frame_ids(data)
@@ -385,9 +401,8 @@ class FlightLogger:
             return
         self._unsubscribe()
         for task in self._tasks:
-            self.sim.scheduler.remove(task)
-        if self._on_event in self.sim.fc.listeners:
-            self.sim.fc.listeners.remove(self._on_event)
+            self.vehicle.remove_task(task)
+        self.vehicle.remove_listener(self._on_event)
         try:
             if self.error is None:
                 self._writer.finish()

@@ -34,7 +34,8 @@ from mavlink_bridge.param_file import PackedParam
 from mavlink_bridge.params import ParamServer, mav_param_type
 from mavlink_bridge.signing import DropReporter, Signing
 from vfc import __version__
-from vfc.types import CommandResult, Event, Result, Severity
+from vfc.types import CommandResult, Event, Mode, Result, Severity
+from vfc.vehicle import Vehicle
 
 log = logging.getLogger("vfc.mavlink")
 
@@ -53,7 +54,8 @@ class MavlinkBridge:
     """The MAVLink side of one vehicle (see the module docstring).
 
     Args:
-        sim: the simulation (its ``vehicle`` is what commands act on).
+        vehicle: the vehicle it speaks for (``vfc.vehicle.Vehicle``: commands act on it, telemetry reads its
+            snapshot).
         links: where to send and listen.
         dialect: how the vehicle presents itself.
         sysid, compid: this vehicle's MAVLink ids.
@@ -68,11 +70,12 @@ class MavlinkBridge:
             ``@PARAM/param.pck`` always is).
     """
 
-    def __init__(self, sim, links: list[LinkSpec], dialect: Dialect = ARDUPILOT, sysid: int = 1, compid: int = 1,
+    def __init__(self, vehicle: Vehicle, links: list[LinkSpec], dialect: Dialect = ARDUPILOT, sysid: int = 1,
+                 compid: int = 1,
                  instance: int = 0, clock: Callable[[], float] = time.monotonic,
                  watch_gcs_link: bool = True, signing_key: bytes | None = None,
                  log_files: LogDirectory | None = None) -> None:
-        self.sim = sim
+        self.vehicle = vehicle
         self.dialect = dialect
         self.sysid, self.compid, self.instance = sysid, compid, instance
         self.clock = clock
@@ -90,9 +93,9 @@ class MavlinkBridge:
                                       target_component=compid)
         self.log_files = log_files if log_files is not None else LogDirectory(None)
         self.ftp = FtpServer(self.log_files, self._packed_params, clock)
-        self.log_server = LogServer(self.log_files, lambda: self.vehicle.fc.armed)
+        self.log_server = LogServer(self.log_files, lambda: self.vehicle.snapshot().armed)
         self.paced = PacedStreams()   # FTP bursts, log data and listings: a few frames per round
-        self.flavour = dialect.flavour(self)   # the dialect's behaviours (dialect.Flavour: ArduPilot's)
+        self.flavour = dialect.flavour(self)   # the dialect's behaviours (flavour.Flavour: ArduPilot's)
         self.commands.handlers.update(self.flavour.command_handlers())
         # Observers of the traffic: tap(direction "in"/"out", peer, message, wire bytes, wall time of the
         # bridge round), once per datagram as it crossed the wire; sent_listeners(message), once per message
@@ -105,7 +108,6 @@ class MavlinkBridge:
         self.reboot_requested = False
         self._gcs_last_wall: float | None = None
         self._gcs_lost_announced = False
-        self._status: tm.VehicleStatus | None = None
         self._throttle: dict[str, float] = {}
         self._last_receive = float("-inf")
         self._text_id = 0
@@ -115,23 +117,18 @@ class MavlinkBridge:
 
     # --- wiring ----------------------------------------------------------------------------------------
     @property
-    def vehicle(self):
-        """The vehicle this bridge speaks for."""
-        return self.sim.vehicle
-
-    @property
     def mission_seq_offset(self) -> int:
         """Wire seq of vfc mission item 0."""
         return self.mission_store.offset
 
     def _attach(self) -> None:
-        self.sim.fc.listeners.append(self._on_event)
-        self.sim.fc.gcs_link_external = True
+        self.vehicle.add_listener(self._on_event)
+        self.vehicle.set_gcs_link_watched()
         self.flavour.attach()
 
-    def rebind(self, sim) -> None:
-        """Speak for a new simulation (after PREFLIGHT_REBOOT_SHUTDOWN); links and peers stay."""
-        self.sim = sim
+    def rebind(self, vehicle: Vehicle) -> None:
+        """Speak for a new vehicle (after PREFLIGHT_REBOOT_SHUTDOWN); links and peers stay."""
+        self.vehicle = vehicle
         self.reboot_requested = False
         self.streams = tm.StreamTable()
         self.mission_store.fence_items, self.mission_store.rally_items = [], []
@@ -145,7 +142,7 @@ class MavlinkBridge:
 
     def now_us(self) -> int:
         """Simulated time [us]."""
-        return int(self.sim.tick * 1_000_000 // self.sim.base_rate)
+        return self.vehicle.time_us
 
     # --- sending ---------------------------------------------------------------------------------------
     def _pack(self, msg, peer: Peer) -> bytes:
@@ -201,8 +198,7 @@ class MavlinkBridge:
             self.statustext(int(ev.severity), ev.text)
 
     def _context(self) -> tm.Context:
-        status = self.vehicle.status()
-        return tm.Context(status=status, sim=self.sim, dialect=self.dialect,
+        return tm.Context(status=self.vehicle.snapshot(), vehicle=self.vehicle, dialect=self.dialect,
                           time_boot_ms=self.now_us() // 1000, mission_seq_offset=self.mission_seq_offset,
                           flavour=self.flavour)
 
@@ -255,15 +251,15 @@ class MavlinkBridge:
             self.missions.poll()
             dropped = self._drops.summary(now)
             if dropped is not None:
-                self.sim.fc.emit(Severity.WARNING, dropped, "signing")
+                self.vehicle.report(Severity.WARNING, dropped, "signing")
             if self.watch_gcs_link:
                 self._watch_gcs(now)
         self.flavour.pump(now)
         self.params.pump()
         if self.paced:
             self.paced.pump(now, self.send, alive=lambda peer: peer.link.peers.get(peer.address) is peer)
-        if self.sim.tick % PREARM_CHECK_TICKS == 0:
-            armable = not self.vehicle.fc.prearm_failures()
+        if self.vehicle.tick % PREARM_CHECK_TICKS == 0:
+            armable = self.vehicle.snapshot().prearm_ok
             if armable != self._armable:      # tell clients at once, not at the next SYS_STATUS
                 self._armable = armable
                 self.send_now(mav.MAVLINK_MSG_ID_SYS_STATUS)
@@ -328,7 +324,7 @@ class MavlinkBridge:
         log.info("signing: %s %s from %s dropped", verdict.value, msg.get_type(), sender)
         text = self._drops.note(verdict, sender, msg.get_type(), now)
         if text is not None:
-            self.sim.fc.emit(Severity.WARNING, text, "signing")
+            self.vehicle.report(Severity.WARNING, text, "signing")
         return False
 
     def _for_us(self, msg) -> bool:
@@ -407,10 +403,10 @@ class MavlinkBridge:
         Planner's fly-to), answered with MISSION_ACK as ArduPilot does."""
         lat, lon = (msg.x, msg.y) if msg.get_type() == "MISSION_ITEM" else (msg.x * 1e-7, msg.y * 1e-7)
         alt = msg.z
-        fc = self.vehicle.fc
+        s = self.vehicle.snapshot()
         if msg.frame in (mav.MAV_FRAME_GLOBAL, mav.MAV_FRAME_GLOBAL_INT):
-            alt -= fc.home_geo[2]
-        result = self.vehicle.goto_global(lat, lon, alt) if fc.mode.value == "GUIDED" else \
+            alt -= s.home[2]
+        result = self.vehicle.goto_global(lat, lon, alt) if s.mode is Mode.GUIDED else \
             CommandResult(Result.DENIED, "not in GUIDED")
         code = mav.MAV_MISSION_ACCEPTED if result.ok else mav.MAV_MISSION_ERROR
         self.send(mav.MAVLink_mission_ack_message(msg.get_srcSystem(), msg.get_srcComponent(), code,
@@ -468,16 +464,16 @@ class MavlinkBridge:
         """SETUP_SIGNING: set, change or (all-zero key and timestamp) clear the key, as ArduPilot: refused
         while armed; with a key set it only gets here correctly signed (``_signature_ok``)."""
         sender = f"{msg.get_srcSystem()}/{msg.get_srcComponent()}"
-        if self.vehicle.fc.armed:
+        if self.vehicle.snapshot().armed:
             self.statustext(mav.MAV_SEVERITY_ALERT, "ERROR: Won't setup signing when armed")
             return
         key = bytes(msg.secret_key)
         if not any(key) and msg.initial_timestamp == 0:   # said while still signed: signed peers hear it
-            self.sim.fc.emit(Severity.NOTICE, f"Signing off (SETUP_SIGNING from {sender})", "signing")
+            self.vehicle.report(Severity.NOTICE, f"Signing off (SETUP_SIGNING from {sender})", "signing")
             self.signing.set_key(None)
             return
         self.signing.set_key(key, msg.initial_timestamp)
-        self.sim.fc.emit(Severity.NOTICE, f"Signing key set (SETUP_SIGNING from {sender})", "signing")
+        self.vehicle.report(Severity.NOTICE, f"Signing key set (SETUP_SIGNING from {sender})", "signing")
 
     def _request_data_stream(self, msg) -> None:
         ids = tm.DATA_STREAMS.get(msg.req_stream_id)
@@ -489,19 +485,17 @@ class MavlinkBridge:
             self.streams.set_rate(msg_id, float(rate), now)
 
     def _watch_gcs(self, now: float) -> None:
-        fc = self.sim.fc
         if self._gcs_last_wall is None:
-            fc.gcs_link_lost = False
+            self.vehicle.set_gcs_link_lost(False)
             return
         self.set_gcs_link_lost(now - self._gcs_last_wall > float(self.vehicle.params["FS_GCS_TIMEOUT"]))
 
     def set_gcs_link_lost(self, lost: bool) -> None:
         """Declare the ground-station link lost (True) or back (False); link listeners hear of a change."""
-        fc = self.sim.fc
-        if lost != fc.gcs_link_lost:
+        if lost != self.vehicle.gcs_link_lost:
             for fn in self.link_listeners:
                 fn(lost)
-        fc.gcs_link_lost = lost
+        self.vehicle.set_gcs_link_lost(lost)
 
     def close(self) -> None:
         """Close every link and every file the FTP server has open."""

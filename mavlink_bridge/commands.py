@@ -157,7 +157,7 @@ class CommandHandler:
             return _deny(f"frame {c.frame}: the altitude must be relative to home (MAV_FRAME_GLOBAL_RELATIVE_ALT)")
         alt = c.params[6]
         if not math.isfinite(alt) or alt <= 0:
-            alt = self.vehicle.fc.cfg.takeoff_alt_default
+            alt = self.vehicle.takeoff_altitude_default
         return _failed_unless_ok(self.vehicle.takeoff(alt))
 
     def _set_mode(self, c: Command, peer: Peer) -> CommandResult:
@@ -178,18 +178,19 @@ class CommandHandler:
             return _deny("latitude/longitude required")
         if not (-90 <= lat <= 90 and -180 <= lon <= 180):   # before anything changes (the mode, the speed)
             return _deny(f"latitude {lat:g} / longitude {lon:g} outside [-90, 90] / [-180, 180]")
-        if flags and int(flags) & mav.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE and v.fc.mode is not Mode.GUIDED:
+        if flags and int(flags) & mav.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE and v.snapshot().mode is not Mode.GUIDED:
             r = v.set_mode(Mode.GUIDED)
             if not r.ok:
                 return r
-        if v.fc.mode is not Mode.GUIDED:
+        s = v.snapshot()
+        if s.mode is not Mode.GUIDED:
             return _deny("DO_REPOSITION needs GUIDED mode (or MAV_DO_REPOSITION_FLAGS_CHANGE_MODE)")
         if math.isfinite(speed) and speed > 0:
             v.set_speed(speed)
         if not math.isfinite(alt):
-            alt_rel = v.fc.est.pos[2] - v.fc.home_local[2]
+            alt_rel = s.position[2] - s.home_local[2]
         elif c.frame in (mav.MAV_FRAME_GLOBAL, mav.MAV_FRAME_GLOBAL_INT):
-            alt_rel = alt - v.fc.home_geo[2]
+            alt_rel = alt - s.home[2]
         else:
             alt_rel = alt
         yaw = cv.yaw_enu_from_ned(math.radians(yaw_deg)) if math.isfinite(yaw_deg) else None
@@ -208,10 +209,9 @@ class CommandHandler:
         if not (math.isfinite(angle) and 0.0 <= angle <= 360.0) or relative not in (0, 1):
             return CommandResult(Result.FAILED, f"angle {angle:g} deg outside [0, 360] or param4 {relative:g} "
                                  "not 0 (absolute) or 1 (relative)")
-        fc = self.vehicle.fc
         if relative:
             sign = -1.0 if direction < 0 else 1.0   # +1 = clockwise seen from above = -yaw in ENU
-            heading = fc.guidance.ref.yaw - sign * math.radians(angle)
+            heading = self.vehicle.snapshot().target_heading - sign * math.radians(angle)
         else:
             heading = cv.yaw_enu_from_ned(math.radians(angle))
         self.vehicle.set_yaw(cv.wrap_pi(heading))   # acts where the mode flies the yaw (flying, GUIDED/AUTO)
@@ -270,7 +270,7 @@ class CommandHandler:
     def _reboot(self, c: Command, peer: Peer) -> CommandResult:
         if c.params[0] != 1:
             return CommandResult(Result.UNSUPPORTED, "only param1 = 1 (reboot the autopilot) is supported")
-        if self.vehicle.fc.armed:
+        if self.vehicle.snapshot().armed:
             return _deny("disarm before rebooting")
         self.bridge.request_reboot()
         return CommandResult(Result.ACCEPTED)

@@ -10,14 +10,16 @@ from __future__ import annotations
 
 import math
 
-from sim.rotation import quat_from_euler
+from sim.rotation import quat_from_euler, wrap_pi
+from vfc.snapshot import STANDARD_GRAVITY
 
 TWO_PI = 2.0 * math.pi
 
 
-def wrap_pi(a: float) -> float:
-    """Angle wrapped to [-pi, pi)."""
-    return (a + math.pi) % TWO_PI - math.pi
+def milli_g(accel: float) -> float:
+    """An acceleration [m/s^2] in milli-g, MAVLink's unit (RAW_IMU, HIL_STATE_QUATERNION): g is the standard
+    gravity."""
+    return accel / STANDARD_GRAVITY * 1000
 
 
 # --- vectors -------------------------------------------------------------------------------------------

@@ -18,14 +18,13 @@ from typing import TYPE_CHECKING
 
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
-from mavlink_bridge.commands import RESULTS
+from mavlink_bridge.flavour import Flavour
 from mavlink_bridge.params import ParamAlias
-from vfc import __version__
-from vfc.mission.executor import MissionState
-from vfc.mission.items import Cmd
+from mavlink_bridge.px4 import Px4Flavour
+from mavlink_bridge.px4_modes import PX4_ACCEPTED, PX4_MODE_NAMES, PX4_MODES, PX4_STANDARD_MODES, PX4_UNSUPPORTED
 from vfc.params import ParamSpec, ParamType
 from vfc.rc_input import ARDUCOPTER_MODE_NUMBERS
-from vfc.types import CommandResult, Event, LandedState, Mode, Result, VehicleStatus
+from vfc.types import Mode
 
 if TYPE_CHECKING:
     from mavlink_bridge.bridge import MavlinkBridge
@@ -39,69 +38,6 @@ ARDUCOPTER_UNSUPPORTED = {1: "ACRO", 7: "CIRCLE", 11: "DRIFT", 13: "SPORT", 14: 
                           27: "AUTO_RTL", 28: "TURTLE"}
 
 _AUTO_MODES = {Mode.AUTO, Mode.GUIDED, Mode.RTL, Mode.LAND, Mode.BRAKE}
-# The mission items whose verify function in ArduCopter/mode_auto.cpp says "Reached command #N".
-_REACHED_TEXT_COMMANDS = {Cmd.NAV_WAYPOINT, Cmd.NAV_SPLINE_WAYPOINT, Cmd.NAV_LOITER_TIME}
-# The modes that run ArduCopter's horizontal position controller (pos_control NE) in flight.
-_POSITION_MODES = {Mode.AUTO, Mode.GUIDED, Mode.RTL, Mode.LAND, Mode.BRAKE, Mode.LOITER}
-
-
-def px4_custom_mode(main: int, sub: int = 0) -> int:
-    """PX4's HEARTBEAT.custom_mode (px4_custom_mode.h ``union px4_custom_mode``): main mode in bits 16-23,
-    sub mode in bits 24-31."""
-    return ((main & 0xFF) << 16) | ((sub & 0xFF) << 24)
-
-
-def px4_mode_parts(custom_mode: int) -> tuple[int, int]:
-    """(main mode, sub mode) of a PX4 custom_mode."""
-    return (custom_mode >> 16) & 0xFF, (custom_mode >> 24) & 0xFF
-
-
-# px4_custom_mode.h: PX4_CUSTOM_MAIN_MODE_* and PX4_CUSTOM_SUB_MODE_AUTO_*.
-PX4_MAIN_AUTO = 4
-PX4_MANUAL = px4_custom_mode(1)
-PX4_ALTCTL = px4_custom_mode(2)
-PX4_POSCTL = px4_custom_mode(3)
-PX4_AUTO_TAKEOFF = px4_custom_mode(PX4_MAIN_AUTO, 2)
-PX4_AUTO_LOITER = px4_custom_mode(PX4_MAIN_AUTO, 3)
-PX4_AUTO_MISSION = px4_custom_mode(PX4_MAIN_AUTO, 4)
-PX4_AUTO_RTL = px4_custom_mode(PX4_MAIN_AUTO, 5)
-PX4_AUTO_LAND = px4_custom_mode(PX4_MAIN_AUTO, 6)
-PX4_OFFBOARD = px4_custom_mode(6)
-PX4_STABILIZED = px4_custom_mode(7)
-PX4_POSCTL_ORBIT = px4_custom_mode(3, 1)   # reported while a DO_ORBIT is flown (entered by that command only)
-
-# What the vehicle reports for each of its modes (GUIDED is refined by Px4Flavour: AUTO.TAKEOFF while
-# taking off, OFFBOARD while setpoints fly it). POSHOLD has no PX4 twin: it is a position mode, POSCTL.
-PX4_MODES: dict[Mode, int] = {
-    Mode.STABILIZE: PX4_MANUAL, Mode.ALT_HOLD: PX4_ALTCTL, Mode.LOITER: PX4_POSCTL, Mode.POSHOLD: PX4_POSCTL,
-    Mode.GUIDED: PX4_AUTO_LOITER, Mode.BRAKE: PX4_AUTO_LOITER, Mode.AUTO: PX4_AUTO_MISSION, Mode.RTL: PX4_AUTO_RTL,
-    Mode.LAND: PX4_AUTO_LAND,
-}
-# The PX4 modes a client may ask for, and the vehicle mode that flies each (MANUAL and STABILIZED are the
-# same for a multicopter: angles from the sticks; POSCTL holds position with centred sticks, as LOITER).
-PX4_ACCEPTED: dict[int, Mode] = {
-    PX4_MANUAL: Mode.STABILIZE, PX4_STABILIZED: Mode.STABILIZE, PX4_ALTCTL: Mode.ALT_HOLD,
-    PX4_POSCTL: Mode.LOITER, PX4_AUTO_LOITER: Mode.GUIDED, PX4_AUTO_TAKEOFF: Mode.GUIDED,
-    PX4_OFFBOARD: Mode.GUIDED, PX4_AUTO_MISSION: Mode.AUTO, PX4_AUTO_RTL: Mode.RTL, PX4_AUTO_LAND: Mode.LAND,
-}
-PX4_MODE_NAMES: dict[int, str] = {
-    PX4_MANUAL: "Manual", PX4_STABILIZED: "Stabilized", PX4_ALTCTL: "Altitude", PX4_POSCTL: "Position",
-    PX4_AUTO_LOITER: "Hold", PX4_AUTO_TAKEOFF: "Takeoff", PX4_OFFBOARD: "Offboard", PX4_AUTO_MISSION: "Mission",
-    PX4_AUTO_RTL: "Return", PX4_AUTO_LAND: "Land",
-}
-# MAV_STANDARD_MODE of the PX4 modes that have one (AVAILABLE_MODES, CURRENT_MODE, DO_SET_STANDARD_MODE).
-PX4_STANDARD_MODES: dict[int, int] = {
-    PX4_POSCTL: mav.MAV_STANDARD_MODE_POSITION_HOLD, PX4_ALTCTL: mav.MAV_STANDARD_MODE_ALTITUDE_HOLD,
-    PX4_AUTO_RTL: mav.MAV_STANDARD_MODE_SAFE_RECOVERY, PX4_AUTO_MISSION: mav.MAV_STANDARD_MODE_MISSION,
-    PX4_AUTO_LAND: mav.MAV_STANDARD_MODE_LAND, PX4_AUTO_TAKEOFF: mav.MAV_STANDARD_MODE_TAKEOFF,
-}
-PX4_UNSUPPORTED = {px4_custom_mode(5): "ACRO", px4_custom_mode(8): "RATTITUDE", px4_custom_mode(9): "SIMPLE",
-                   px4_custom_mode(10): "TERMINATION", px4_custom_mode(PX4_MAIN_AUTO, 1): "AUTO.READY",
-                   px4_custom_mode(PX4_MAIN_AUTO, 8): "AUTO.FOLLOW_TARGET",
-                   px4_custom_mode(PX4_MAIN_AUTO, 9): "AUTO.PRECLAND",
-                   px4_custom_mode(PX4_MAIN_AUTO, 10): "AUTO.VTOL_TAKEOFF", PX4_POSCTL_ORBIT: "POSCTL.ORBIT",
-                   px4_custom_mode(3, 2): "POSCTL.SLOW"}
-
 INT = ParamType.INT
 
 # PX4 names for vehicle settings, in PX4's units and types (PX4's parameter reference); each reads and
@@ -152,161 +88,6 @@ PX4_PARAMS: tuple[ParamSpec, ...] = (
 
 def _version(major: int, minor: int, patch: int, kind: int = mav.FIRMWARE_VERSION_TYPE_OFFICIAL) -> int:
     return (major << 24) | (minor << 16) | (patch << 8) | kind
-
-
-class Flavour:
-    """The protocol behaviours a dialect may change, as hooks the bridge calls; this base is ArduPilot's.
-
-    Args:
-        bridge: the bridge it behaves for (its vehicle, its senders).
-    """
-
-    def __init__(self, bridge: MavlinkBridge) -> None:
-        self.bridge = bridge
-
-    @property
-    def vehicle(self):
-        """The vehicle (it changes after a reboot)."""
-        return self.bridge.vehicle
-
-    def attach(self) -> None:
-        """The bridge speaks for a (new) simulation: set what the flavour needs of it."""
-
-    def command_handlers(self) -> dict[int, Callable]:
-        """COMMAND_LONG/INT handlers that replace the common ones (command id -> handler(command, peer))."""
-        return {}
-
-    def custom_mode(self, status: VehicleStatus) -> int:
-        """HEARTBEAT.custom_mode of the vehicle now."""
-        return self.bridge.dialect.custom_mode(status.mode)
-
-    def base_mode(self, status: VehicleStatus) -> int:
-        """HEARTBEAT.base_mode as ArduCopter's (GCS_MAVLink_Copter.cpp ``base_mode``): STABILIZE, MANUAL_INPUT
-        and CUSTOM_MODE always; GUIDED while the horizontal position controller runs (flying in a position
-        mode); SAFETY_ARMED when armed; never AUTO_ENABLED."""
-        flags = (mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mav.MAV_MODE_FLAG_STABILIZE_ENABLED
-                 | mav.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED)
-        if status.armed and status.landed_state is not LandedState.ON_GROUND and status.mode in _POSITION_MODES:
-            flags |= mav.MAV_MODE_FLAG_GUIDED_ENABLED
-        if status.armed:
-            flags |= mav.MAV_MODE_FLAG_SAFETY_ARMED
-        return flags
-
-    def system_status(self, status: VehicleStatus) -> int:
-        """HEARTBEAT.system_status as ArduCopter's ``vehicle_system_status``: CRITICAL while any failsafe is
-        on, STANDBY while landed (armed or not), else ACTIVE."""
-        if status.failsafes:
-            return mav.MAV_STATE_CRITICAL
-        if status.landed_state is LandedState.ON_GROUND:
-            return mav.MAV_STATE_STANDBY
-        return mav.MAV_STATE_ACTIVE
-
-    def battery_cells(self, voltage: float, cells: int) -> tuple[list[int], int, int]:
-        """BATTERY_STATUS (voltages [mV], battery_function, type) as ArduPilot's ``send_battery_status`` for
-        a monitor without per-cell sensing (BATT_MONITOR 4, voltage and current): the pack voltage in
-        cell 0 (the rest in the next cells past 65.534 V), the other cells UINT16_MAX; function and type
-        UNKNOWN."""
-        volts: list[int] = []
-        rest = voltage * 1000.0
-        for _ in range(10):
-            volts.append(0xFFFF if rest < 1.0 else int(min(rest, 65534.0)))
-            rest -= 65534.0
-        return volts, mav.MAV_BATTERY_FUNCTION_UNKNOWN, mav.MAV_BATTERY_TYPE_UNKNOWN
-
-    def set_mode(self, custom: int) -> CommandResult:
-        """Switch to the mode numbered ``custom`` in this dialect (SET_MODE, DO_SET_MODE). ArduCopter answers
-        FAILED for every refusal, an unknown mode or one that cannot be entered now (GCS_Common.cpp
-        ``_set_mode_common``: "often we should be returning DENIED rather than FAILED")."""
-        dialect = self.bridge.dialect
-        mode = dialect.mode_from_custom(custom)
-        if mode is None:
-            name = dialect.unsupported_modes.get(custom)
-            why = f"mode {name} ({custom}) is not supported" if name else f"unknown mode {custom}"
-            self.bridge.statustext(mav.MAV_SEVERITY_WARNING, f"Mode change failed: {why}")
-            return CommandResult(Result.FAILED, why)
-        r = self.vehicle.set_mode(mode)
-        return r if r.ok else CommandResult(Result.FAILED, r.reason)
-
-    def handle_set_mode(self, msg, peer) -> None:
-        """The SET_MODE message: as ArduPilot's ``handle_set_mode``, the mode is set as DO_SET_MODE sets it
-        (custom modes only: DENIED without MAV_MODE_FLAG_CUSTOM_MODE_ENABLED) and answered with a
-        COMMAND_ACK whose command is the message id, 11 (GCS_Common.cpp)."""
-        if msg.base_mode & mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
-            result = self.set_mode(msg.custom_mode)
-        else:
-            result = CommandResult(Result.DENIED, "only custom modes are supported")
-        self.bridge.send(mav.MAVLink_command_ack_message(mav.MAVLINK_MSG_ID_SET_MODE, RESULTS[result.result], 0, 0,
-                                                         msg.get_srcSystem(), msg.get_srcComponent()), peer)
-
-    def is_my_gcs(self, msg) -> bool:
-        """Whether a HEARTBEAT (or, ArduPilot, pilot input) is from this vehicle's ground station, the one
-        whose silence the GCS failsafe counts: ArduPilot's ``handle_heartbeat`` counts system SYSID_MYGCS
-        only (GCS_Common.cpp: ``msg.sysid == sysid_my_gcs()``)."""
-        return msg.get_srcSystem() == int(self.vehicle.params["SYSID_MYGCS"])
-
-    def obeys_pilot(self, msg) -> bool:
-        """Whether MANUAL_CONTROL / RC_CHANNELS_OVERRIDE from this sender is obeyed: ArduPilot takes them only
-        from SYSID_MYGCS ("Only accept control from our gcs", GCS_Common.cpp ``handle_rc_channels_override``,
-        GCS_MAVLink_Copter.cpp MANUAL_CONTROL)."""
-        return self.is_my_gcs(msg)
-
-    def accept_setpoint(self, now: float) -> bool:
-        """A position, velocity or attitude setpoint arrived at wall time ``now``: fly it? (ArduCopter: in
-        GUIDED.)"""
-        return self.vehicle.fc.mode is Mode.GUIDED
-
-    def pilot_input(self, now: float) -> None:
-        """MANUAL_CONTROL or RC_CHANNELS_OVERRIDE arrived at wall time ``now``."""
-
-    def limit_velocity(self, velocity: tuple[float, float, float]) -> tuple[float, float, float]:
-        """A velocity setpoint (ENU, m/s) as the vehicle will fly it."""
-        return velocity
-
-    def on_event(self, ev: Event) -> bool:
-        """A controller event: True when the flavour has told the peers (else it becomes a STATUSTEXT).
-        ArduPilot: a reached mission item is MISSION_ITEM_REACHED k (wire seq), and for a waypoint, spline
-        waypoint or timed loiter also "Reached command #k" (the verify functions of ArduCopter/mode_auto.cpp
-        that send it)."""
-        if ev.kind == "param":   # ArduPilot announces a change by PARAM_VALUE only, no text
-            return True
-        if ev.kind != "mission_reached" or ev.index < 0:
-            return False
-        seq = ev.index + self.bridge.mission_seq_offset
-        items = self.vehicle.fc.mission.items
-        if ev.index < len(items) and items[ev.index].command in _REACHED_TEXT_COMMANDS:
-            self.bridge.statustext(int(ev.severity), f"Reached command #{seq}")
-        self.bridge.broadcast(mav.MAVLink_mission_item_reached_message(seq))
-        return True
-
-    def mission_current(self, status: VehicleStatus) -> tuple[int, int, int, int]:
-        """MISSION_CURRENT (seq, total, mission_state, mission_mode) as ArduPilot's ``send_mission_current``
-        (GCS_Common.cpp): total the items without home; state NO_MISSION, NOT_STARTED (stopped), ACTIVE,
-        PAUSED (DO_PAUSE_CONTINUE, GCS_MAVLink_Copter.cpp) or COMPLETE; mode 1 in AUTO (the mode flies the
-        mission), else 0."""
-        off = self.bridge.mission_seq_offset
-        seq = max(0, status.mission_current) + off if status.mission_count else 0
-        runner = self.vehicle.fc.mission_runner
-        if not status.mission_count:
-            state = mav.MISSION_STATE_NO_MISSION
-        elif runner.paused:
-            state = mav.MISSION_STATE_PAUSED
-        else:
-            state = {MissionState.RUNNING: mav.MISSION_STATE_ACTIVE, MissionState.COMPLETE:
-                     mav.MISSION_STATE_COMPLETE}.get(runner.executor.state, mav.MISSION_STATE_NOT_STARTED)
-        return seq, status.mission_count, state, int(status.mode is Mode.AUTO)
-
-    def pump(self, now: float) -> None:
-        """Once per bridge round (wall time ``now``), after the incoming messages."""
-
-    def send_banner(self, peer) -> None:
-        """The firmware banner a PARAM_REQUEST_LIST gets first, to the asking peer (GCS_Param.cpp
-        ``handle_param_request_list``: ``send_banner()``): the firmware string "ArduCopter V4.5.0 (vfc
-        VERSION)" (ArduPilot's git hash in the parentheses) and the frame, "Frame: QUAD/X" (ArduCopter's
-        ``GCS_MAVLINK_Copter::send_banner``)."""
-        v = self.bridge.dialect.flight_sw_version
-        version = f"V{v >> 24}.{(v >> 16) & 0xFF}.{(v >> 8) & 0xFF}"
-        for text in (f"ArduCopter {version} (vfc {__version__})", "Frame: QUAD/X"):
-            self.bridge.send(mav.MAVLink_statustext_message(mav.MAV_SEVERITY_INFO, text.encode("ascii"), 0, 0), peer)
 
 
 @dataclass(frozen=True)
@@ -418,12 +199,6 @@ ARDUPILOT = Dialect(
 )
 
 
-def _px4_flavour(bridge: MavlinkBridge) -> Flavour:
-    from mavlink_bridge.px4 import Px4Flavour  # the behaviours need the dialect tables above
-
-    return Px4Flavour(bridge)
-
-
 PX4 = Dialect(
     name="px4",
     autopilot=mav.MAV_AUTOPILOT_PX4,
@@ -442,7 +217,7 @@ PX4 = Dialect(
     # PX4 SITL's PX4_HOME_LAT/LON/ALT (Tools/simulation: Zurich, 488 m), facing north.
     default_home=(47.397742, 8.545594, 488.0, 0.0),
     param_defaults={"RTL_ALT": 6000.0},   # PX4's RTL_RETURN_ALT default, 60 m
-    flavour=_px4_flavour,
+    flavour=Px4Flavour,
 )
 
 DIALECTS: dict[str, Dialect] = {d.name: d for d in (ARDUPILOT, PX4)}

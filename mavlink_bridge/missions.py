@@ -87,7 +87,7 @@ class VehicleMissionStore:
         return 1 if self.bridge.dialect.home_is_item_zero else 0
 
     def _home_item(self) -> WireItem:
-        lat, lon, alt = self.bridge.vehicle.fc.home_geo
+        lat, lon, alt = self.bridge.vehicle.snapshot().home
         return WireItem(seq=0, frame=Frame.GLOBAL, command=Cmd.NAV_WAYPOINT, current=0, autocontinue=1,
                         param1=0.0, param2=0.0, param3=0.0, param4=0.0, x=cv.e7(lat), y=cv.e7(lon), z=alt,
                         mission_type=mav.MAV_MISSION_TYPE_MISSION)
@@ -98,11 +98,11 @@ class VehicleMissionStore:
             return list(self.fence_items)
         if mission_type == mav.MAV_MISSION_TYPE_RALLY:
             return list(self.rally_items)
-        fc = self.bridge.vehicle.fc
+        vehicle = self.bridge.vehicle
         off = self.offset
         out = [self._home_item()] if off else []
-        current = fc.mission_runner.current
-        for i, item in enumerate(fc.mission.items):
+        current = vehicle.snapshot().mission_current
+        for i, item in enumerate(vehicle.mission.items):
             out.append(wire_from_item(i + off, _renumber_jump(item, off), mission_type, int(i == current)))
         return out
 
@@ -115,10 +115,10 @@ class VehicleMissionStore:
         off = self.offset
         body = items[off:] if off else items
         vfc_items = tuple(_renumber_jump(item_from_wire(w), -off) for w in body)
-        fc = self.bridge.vehicle.fc
-        mission = Mission(items=vfc_items, home=fc.home_geo)
+        home = self.bridge.vehicle.snapshot().home
+        mission = Mission(items=vfc_items, home=home)
         try:
-            validate_mission(mission, home=fc.home_geo)
+            validate_mission(mission, home=home)
         except MissionRejected as err:
             index = None if err.index is None else err.index + off
             where = f"item {index}: " if index is not None else ""
@@ -132,11 +132,11 @@ class VehicleMissionStore:
         """Remove every item of ``mission_type``."""
         if mission_type == mav.MAV_MISSION_TYPE_FENCE:
             self.fence_items = []
-            self.bridge.vehicle.fc.fence = None
+            self.bridge.vehicle.set_fence(None)
         elif mission_type == mav.MAV_MISSION_TYPE_RALLY:
             self.rally_items = []
         else:
-            self.bridge.vehicle.fc.set_mission(Mission(items=()))
+            self.bridge.vehicle.clear_mission()
         return mav.MAV_MISSION_ACCEPTED, ""
 
     def set_current(self, seq: int) -> bool:
@@ -145,7 +145,7 @@ class VehicleMissionStore:
 
     def current(self) -> int:
         """Wire seq of the current item."""
-        return max(0, self.bridge.vehicle.fc.mission_runner.current) + self.offset
+        return max(0, self.bridge.vehicle.snapshot().mission_current) + self.offset
 
     # --- fence and rally ----------------------------------------------------------------------------------
     def _replace_fence(self, items: list[WireItem]) -> tuple[int, str]:
@@ -181,7 +181,7 @@ class VehicleMissionStore:
             return mav.MAV_MISSION_INVALID, str(err)
         self.fence_items = list(items)
         fence = Fence(polygons=tuple(polygons), circles=tuple(circles), breach_return=ret)
-        self.bridge.vehicle.fc.fence = fence if fence.zones else None
+        self.bridge.vehicle.set_fence(fence)
         return mav.MAV_MISSION_ACCEPTED, ""
 
     def _replace_rally(self, items: list[WireItem]) -> tuple[int, str]:

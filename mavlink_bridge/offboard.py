@@ -77,18 +77,18 @@ class Offboard:
             self._refuse(what, "non-finite value in a used field")
             return CommandResult(Result.DENIED)
         heading, rate = self._yaw(mask, msg.yaw, msg.yaw_rate)
-        fc = v.fc
-        yaw_now = fc.est.euler[2]
+        s = v.snapshot()
+        yaw_now = s.euler[2]
         frame = msg.coordinate_frame
         if use_pos:
             if frame == mav.MAV_FRAME_LOCAL_NED:
                 target = cv.enu_from_ned((msg.x, msg.y, msg.z))
             elif frame == mav.MAV_FRAME_LOCAL_OFFSET_NED:
                 off = cv.enu_from_ned((msg.x, msg.y, msg.z))
-                target = tuple(p + o for p, o in zip(fc.est.pos, off))
+                target = tuple(p + o for p, o in zip(s.position, off))
             else:
                 off = cv.enu_from_body_heading((msg.x, msg.y, msg.z), yaw_now)
-                target = tuple(p + o for p, o in zip(fc.est.pos, off))
+                target = tuple(p + o for p, o in zip(s.position, off))
             return v.goto(target, heading)
         if use_vel:
             if frame in (mav.MAV_FRAME_LOCAL_NED, mav.MAV_FRAME_LOCAL_OFFSET_NED):
@@ -120,7 +120,7 @@ class Offboard:
         if use_pos:
             alt = msg.alt
             if msg.coordinate_frame in (mav.MAV_FRAME_GLOBAL, mav.MAV_FRAME_GLOBAL_INT):
-                alt -= v.fc.home_geo[2]
+                alt -= v.snapshot().home[2]
             return v.goto_global(lat, lon, alt, heading)
         if use_vel:
             return v.set_velocity(self.bridge.flavour.limit_velocity(cv.enu_from_ned((msg.vx, msg.vy, msg.vz))),

@@ -1,9 +1,9 @@
 """PX4's behaviours on the wire (``--flavour px4``), over the same vehicle core as ArduPilot's.
 
-``Px4Flavour`` replaces the hooks of ``dialect.Flavour`` where PX4 behaves differently from ArduCopter
+``Px4Flavour`` replaces the hooks of ``flavour.Flavour`` where PX4 behaves differently from ArduCopter
 (PX4 v1.14-1.15: Commander, Navigator and the MAVLink mission manager):
 
-* Modes. Each PX4 mode is flown by one vehicle mode (``dialect.PX4_ACCEPTED``); GUIDED is reported as
+* Modes. Each PX4 mode is flown by one vehicle mode (``px4_modes.PX4_ACCEPTED``); GUIDED is reported as
   AUTO.TAKEOFF while it takes off, OFFBOARD while setpoints fly it, AUTO.LOITER (Hold) otherwise. The
   vehicle boots into Hold once it has a position, as PX4 without a pilot's radio does. DO_SET_MODE carries
   the main mode in param2 and the sub mode in param3; DO_SET_STANDARD_MODE and AVAILABLE_MODES /
@@ -43,7 +43,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mav
 from pymavlink.dialects.v20 import development as mav_dev
 
 from mavlink_bridge import convert as cv
-from mavlink_bridge.dialect import (
+from mavlink_bridge.flavour import Flavour
+from mavlink_bridge.px4_modes import (
     PX4_ACCEPTED,
     PX4_AUTO_LAND,
     PX4_AUTO_LOITER,
@@ -53,14 +54,14 @@ from mavlink_bridge.dialect import (
     PX4_MODES,
     PX4_OFFBOARD,
     PX4_POSCTL_ORBIT,
-    Flavour,
     px4_custom_mode,
 )
 from vfc.mission.executor import CONDITION_COMMANDS, NAV_COMMANDS, MissionState
 from vfc.mission.feasibility import first_waypoint_too_far
 from vfc.mission.items import Cmd
 from vfc.orbit import OrbitRequest, OrbitYaw
-from vfc.types import POSITION_MODES, CommandResult, Event, Mode, Result, Severity, VehicleStatus
+from vfc.snapshot import VehicleSnapshot
+from vfc.types import POSITION_MODES, CommandResult, Event, Mode, Result, Severity
 
 if TYPE_CHECKING:
     from mavlink_bridge.bridge import MavlinkBridge
@@ -137,8 +138,8 @@ class Px4Flavour(Flavour):
         """A PX4 mission takes off by itself when it has no takeoff item, so does OFFBOARD on a position
         setpoint above the vehicle; a new vehicle boots into Hold."""
         self.vehicle.fc.mission_runner.takeoff_if_missing = True
-        self.vehicle.fc.takeoff_on_setpoint = True   # OFFBOARD takes off on a setpoint above the vehicle
-        self._watch_ticks = max(1, round(self.bridge.sim.base_rate / WATCH_RATE))
+        self.vehicle.set_takeoff_on_setpoint(True)   # OFFBOARD takes off on a setpoint above the vehicle
+        self._watch_ticks = max(1, round(self.vehicle.tick_rate / WATCH_RATE))
         self._booted = False
         self.offboard = False
         self.requested = None
@@ -182,7 +183,7 @@ class Px4Flavour(Flavour):
         }
 
     # --- modes ---------------------------------------------------------------------------------------------
-    def custom_mode(self, status: VehicleStatus) -> int:
+    def custom_mode(self, status: VehicleSnapshot) -> int:
         """PX4's custom_mode of the vehicle now: GUIDED is Takeoff, Offboard or Hold by what it does."""
         return self._custom(status.mode)
 
@@ -190,18 +191,19 @@ class Px4Flavour(Flavour):
         if mode is Mode.GUIDED:
             if self.offboard:
                 return PX4_OFFBOARD
-            if getattr(self.vehicle.fc.handler, "orbiting", False):
+            s = self.vehicle.snapshot()
+            if s.orbiting:
                 return PX4_POSCTL_ORBIT
-            return PX4_AUTO_TAKEOFF if self.vehicle.fc.taking_off else PX4_AUTO_LOITER
+            return PX4_AUTO_TAKEOFF if s.taking_off else PX4_AUTO_LOITER
         if self.requested is not None and self.requested[1] is mode:
             return self.requested[0]    # e.g. STABILIZED asked for, MANUAL would be the same mode
         return PX4_MODES[mode]
 
-    def base_mode(self, status: VehicleStatus) -> int:
+    def base_mode(self, status: VehicleSnapshot) -> int:
         """HEARTBEAT.base_mode from the mode table (GUIDED in the automatic modes, AUTO in a mission)."""
         return self.bridge.dialect.base_mode(status.mode, status.armed)
 
-    def system_status(self, status: VehicleStatus) -> int:
+    def system_status(self, status: VehicleSnapshot) -> int:
         """HEARTBEAT.system_status: EMERGENCY after a crash, CRITICAL in a failsafe while armed, ACTIVE
         armed, STANDBY disarmed."""
         if status.crashed:
@@ -238,7 +240,6 @@ class Px4Flavour(Flavour):
         mode = self.bridge.dialect.mode_from_custom(custom)
         if mode is None:
             return super().set_mode(custom)
-        fc = self.vehicle.fc
         if custom == PX4_OFFBOARD and not self._streaming(self.bridge._now):
             why = "no setpoint stream: OFFBOARD is entered only while setpoints arrive above 2 Hz"
             self.bridge.statustext(mav.MAV_SEVERITY_WARNING, f"Mode change to OFFBOARD refused: {why}")
@@ -250,12 +251,12 @@ class Px4Flavour(Flavour):
         if custom == PX4_AUTO_MISSION and self.infeasible:   # Commander::printRejectMode
             self.bridge.statustext(mav.MAV_SEVERITY_CRITICAL, "Switching to Mission is currently not available\t")
             return _result(Result.TEMPORARILY_REJECTED)   # no reason: PX4's two texts have said it
-        was_offboard = self.offboard or self._custom(fc.mode) == PX4_POSCTL_ORBIT
+        was_offboard = self.offboard or self._custom(self.vehicle.snapshot().mode) == PX4_POSCTL_ORBIT
         r = self.vehicle.set_mode(mode)
         if not r.ok:
             return r
-        if was_offboard and mode is Mode.GUIDED and not fc.landed:
-            fc.hold_position_here()   # Hold after OFFBOARD or Orbit: stop here, not at the last setpoint
+        if was_offboard and mode is Mode.GUIDED and not self.vehicle.snapshot().landed:
+            self.vehicle.hold_position_here()   # Hold after OFFBOARD or Orbit: stop here, not at the last setpoint
         self.offboard = custom == PX4_OFFBOARD
         self.requested = (custom, mode)
         self._booted = True
@@ -283,7 +284,7 @@ class Px4Flavour(Flavour):
         return _result(Result.ACCEPTED)
 
     def _current_mode_message(self):
-        custom = self._custom(self.vehicle.fc.mode)
+        custom = self._custom(self.vehicle.snapshot().mode)
         return mav_dev.MAVLink_current_mode_message(self._standard_mode(custom), custom, custom)
 
     # --- commands ------------------------------------------------------------------------------------------
@@ -304,19 +305,21 @@ class Px4Flavour(Flavour):
 
     def _takeoff(self, alt_rel: float) -> CommandResult:
         """AUTO.TAKEOFF to ``alt_rel`` metres above home (climbing there when already flying)."""
-        v, fc = self.vehicle, self.vehicle.fc
-        if not fc.armed:
+        v = self.vehicle
+        s = v.snapshot()
+        if not s.armed:
             return _result(Result.DENIED, "takeoff needs the vehicle armed")
-        if fc.mode is not Mode.GUIDED or self.offboard:
+        if s.mode is not Mode.GUIDED or self.offboard:
             r = v.set_mode(Mode.GUIDED)
             if not r.ok:
                 return r
         self.offboard = False
         self.requested = (PX4_AUTO_TAKEOFF, Mode.GUIDED)
-        if fc.landed:
+        s = v.snapshot()
+        if s.landed:
             return v.takeoff(alt_rel)
-        x, y, _ = fc.est.pos
-        return v.goto((x, y, fc.home_local[2] + alt_rel))
+        x, y, _ = s.position
+        return v.goto((x, y, s.home_local[2] + alt_rel))
 
     def _takeoff_default(self) -> float:
         """MIS_TAKEOFF_ALT as set now (the controller's configuration takes it at its next tick)."""
@@ -324,19 +327,18 @@ class Px4Flavour(Flavour):
 
     def _cmd_takeoff(self, c: Command) -> CommandResult:
         """NAV_TAKEOFF: param7 altitude (AMSL; above home in a relative frame), at least MIS_TAKEOFF_ALT."""
-        fc = self.vehicle.fc
         default = self._takeoff_default()
         alt = c.params[6]
         if not math.isfinite(alt):
             return self._takeoff(default)
-        rel = alt if c.frame in RELATIVE_FRAMES else alt - fc.home_geo[2]
+        rel = alt if c.frame in RELATIVE_FRAMES else alt - self.vehicle.snapshot().home[2]
         return self._takeoff(max(rel, default))
 
     def _cmd_reposition(self, c: Command) -> CommandResult:
         """DO_REPOSITION in Hold (see the module docstring)."""
-        v, fc = self.vehicle, self.vehicle.fc
+        v = self.vehicle
         speed, flags, _, yaw, lat, lon, alt = c.params
-        in_hold = fc.mode is Mode.GUIDED and not self.offboard
+        in_hold = v.snapshot().mode is Mode.GUIDED and not self.offboard
         if not in_hold and math.isfinite(flags) and int(flags) & mav.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE:
             r = self.set_mode(PX4_AUTO_LOITER)
             if not r.ok:
@@ -345,13 +347,14 @@ class Px4Flavour(Flavour):
         if not in_hold:
             return _result(Result.DENIED, "DO_REPOSITION acts in Hold (AUTO.LOITER); set "
                                           "MAV_DO_REPOSITION_FLAGS_CHANGE_MODE to switch to it")
-        here_lat, here_lon, _ = fc.global_from_local(fc.est.pos)
+        s = v.snapshot()
+        here_lat, here_lon, _ = v.global_from_local(s.position)
         lat = lat if math.isfinite(lat) else here_lat
         lon = lon if math.isfinite(lon) else here_lon
         if not math.isfinite(alt):
-            alt_rel = fc.est.pos[2] - fc.home_local[2]
+            alt_rel = s.position[2] - s.home_local[2]
         else:
-            alt_rel = alt if c.frame in RELATIVE_FRAMES else alt - fc.home_geo[2]
+            alt_rel = alt if c.frame in RELATIVE_FRAMES else alt - s.home[2]
         heading = cv.yaw_enu_from_ned(yaw) if math.isfinite(yaw) else None   # PX4: radians
         if math.isfinite(speed) and speed > 0:
             v.set_speed(min(speed, self._param("MPC_XY_VEL_MAX")))
@@ -359,8 +362,8 @@ class Px4Flavour(Flavour):
 
     def _cmd_mission_start(self, c: Command) -> CommandResult:
         """MISSION_START: AUTO.MISSION from item param1 (NaN or -1: the current one), and arm."""
-        v, fc = self.vehicle, self.vehicle.fc
-        if not fc.mission.items:
+        v = self.vehicle
+        if not v.mission.items:
             return _result(Result.DENIED, "no mission")
         first = c.params[0]
         if math.isfinite(first) and first >= 0:
@@ -368,7 +371,7 @@ class Px4Flavour(Flavour):
             if not r.ok:
                 return r
         r = self.set_mode(PX4_AUTO_MISSION)
-        if r.ok and not fc.armed:
+        if r.ok and not v.snapshot().armed:
             r = v.arm()
         return r
 
@@ -376,16 +379,17 @@ class Px4Flavour(Flavour):
         """DO_ORBIT: param1 radius (> 0 clockwise), param2 tangential speed, param3 ORBIT_YAW_BEHAVIOUR (NaN:
         MC_ORBIT_YAW_MOD), param5/6 centre (NaN: here), param7 altitude (AMSL whatever the frame, as PX4;
         NaN: the current one). Flown from Hold (vfc.orbit); reported as POSCTL.ORBIT."""
-        v, fc = self.vehicle, self.vehicle.fc
+        v = self.vehicle
         radius, speed, yaw_mode, _, lat, lon, alt = c.params
-        if not fc.armed or fc.landed:
+        s = v.snapshot()
+        if not s.armed or s.landed:
             return _result(Result.TEMPORARILY_REJECTED, "Orbit needs the vehicle flying")
-        here_lat, here_lon, _ = fc.global_from_local(fc.est.pos)
+        here_lat, here_lon, _ = v.global_from_local(s.position)
         lat = lat if math.isfinite(lat) else here_lat
         lon = lon if math.isfinite(lon) else here_lon
         # PX4 (FlightTaskOrbit::applyCommandParameters) takes param7 as AMSL in every frame: MAVSDK's
         # do_orbit sends its absolute altitude in GLOBAL_RELATIVE_ALT.
-        alt_rel = alt - fc.home_geo[2] if math.isfinite(alt) else fc.est.pos[2] - fc.home_local[2]
+        alt_rel = alt - s.home[2] if math.isfinite(alt) else s.position[2] - s.home_local[2]
         if not math.isfinite(yaw_mode):
             yaw_mode = self._param("MC_ORBIT_YAW_MOD")
         if int(yaw_mode) not in OrbitYaw.__members__.values():
@@ -394,12 +398,12 @@ class Px4Flavour(Flavour):
             return _result(Result.DENIED, f"orbit radius {radius:g}")
         if not -90 <= lat <= 90 or not -180 <= lon <= 180:
             return _result(Result.DENIED, f"orbit centre {lat:g}, {lon:g}")
-        if fc.mode is not Mode.GUIDED or self.offboard:
+        if s.mode is not Mode.GUIDED or self.offboard:
             r = v.set_mode(Mode.GUIDED)
             if not r.ok:
                 return r
         self.offboard = False
-        req = OrbitRequest(fc.local_from_global(lat, lon, alt_rel), radius,
+        req = OrbitRequest(v.local_from_global(lat, lon, alt_rel), radius,
                            speed if math.isfinite(speed) else 0.0, OrbitYaw(int(yaw_mode)))
         r = v.orbit(req, self._param("MC_ORBIT_RAD_MAX"))
         if r.ok:
@@ -428,7 +432,7 @@ class Px4Flavour(Flavour):
     def accept_setpoint(self, now: float) -> bool:
         """Every setpoint counts for the stream; it is flown only in OFFBOARD."""
         self.last_setpoint = now
-        return self.offboard and self.vehicle.fc.mode is Mode.GUIDED
+        return self.offboard and self.vehicle.snapshot().mode is Mode.GUIDED
 
     def pilot_input(self, now: float) -> None:
         """Pilot input heard (for NAV_RCL_ACT)."""
@@ -487,8 +491,7 @@ class Px4Flavour(Flavour):
     def on_event(self, ev: Event) -> bool:
         """MISSION_ITEM_REACHED the PX4 way: with the DO items passed after the item; the last item when the
         mission ends. No STATUSTEXT for a reached item (PX4 sends none)."""
-        fc = self.vehicle.fc
-        items = fc.mission.items
+        items = self.vehicle.mission.items
         if ev.kind == "mission_reached" and 0 <= ev.index < len(items):
             if items[ev.index].command not in NAV_COMMANDS:
                 return True   # PX4 reports DO items with the NAV item before them (below), not on their own
@@ -538,17 +541,15 @@ class Px4Flavour(Flavour):
         if self.infeasible:
             self.bridge.statustext(mav.MAV_SEVERITY_CRITICAL, self.infeasible + "\t")
 
-    def mission_current(self, status: VehicleStatus) -> tuple[int, int, int, int]:
+    def mission_current(self, status: VehicleSnapshot) -> tuple[int, int, int, int]:
         """MISSION_CURRENT as PX4: seq from 0, total = the item count, the mission state and mode."""
-        fc = self.vehicle.fc
         mission_mode = 1 if status.mode is Mode.AUTO else 2   # 1: in mission mode, 2: suspended
         if not status.mission_count:
             return 0, NO_MISSION_TOTAL, mav.MISSION_STATE_NO_MISSION, mission_mode
         seq = max(0, status.mission_current)
         if self.finished:
             state = mav.MISSION_STATE_COMPLETE
-        elif status.mode is Mode.AUTO and (fc.mission_runner.executor.state is MissionState.RUNNING
-                                           or fc.taking_off):
+        elif status.mode is Mode.AUTO and (status.mission_state is MissionState.RUNNING or status.taking_off):
             state = mav.MISSION_STATE_ACTIVE
         elif self.reached < 0 and seq == 0:
             state = mav.MISSION_STATE_NOT_STARTED
@@ -576,7 +577,7 @@ class Px4Flavour(Flavour):
         """Keep the reported mode true, boot into Hold, watch the setpoint and pilot streams, end missions at
         their RTL item, and send the slow repeats (reached item, mission current, current mode). At WATCH_RATE
         (on the tick count, so a re-run decides at the same ticks)."""
-        if self.bridge.sim.tick % self._watch_ticks:
+        if self.vehicle.tick % self._watch_ticks:
             return
         fc = self.vehicle.fc
         if fc.mode is not Mode.GUIDED:

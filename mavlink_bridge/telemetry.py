@@ -1,7 +1,8 @@
 """What the vehicle sends: one builder per telemetry message, and the stream table that says how often.
 
-Builders read the vehicle's status snapshot (and the simulated sensors' latest samples for the raw sensor
-messages) and convert frames and units through ``mavlink_bridge.convert`` only. Rates are in simulated
+Builders read the vehicle's snapshot (``vfc.snapshot.VehicleSnapshot``: the estimate, setpoints, the
+sensors' latest samples for the raw sensor messages, the true state for HIL_STATE_QUATERNION) and the
+vehicle's geodesy, and convert frames and units through ``mavlink_bridge.convert`` only. Rates are in simulated
 time, as ArduPilot SITL's are (time_boot_ms counts simulated time); every rate can be changed by
 SET_MESSAGE_INTERVAL or REQUEST_DATA_STREAM.
 """
@@ -16,8 +17,11 @@ from dataclasses import dataclass
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from mavlink_bridge import convert as cv
-from mavlink_bridge.dialect import Dialect, Flavour
-from vfc.types import LandedState, VehicleStatus
+from mavlink_bridge.dialect import Dialect
+from mavlink_bridge.flavour import Flavour
+from vfc.snapshot import VehicleSnapshot
+from vfc.types import LandedState
+from vfc.vehicle import Vehicle
 
 UINT16_MAX = 65535
 INT16_MAX = 32767
@@ -41,11 +45,11 @@ SENSORS_PRESENT = (mav.MAV_SYS_STATUS_SENSOR_3D_GYRO | mav.MAV_SYS_STATUS_SENSOR
 
 @dataclass
 class Context:
-    """What one round of builders reads: the status snapshot, the simulation (for sensor samples) and the
-    dialect with its behaviours (how modes and mission progress are reported)."""
+    """What one round of builders reads: the vehicle's snapshot, the vehicle (for its geodesy) and the dialect
+    with its behaviours (how modes and mission progress are reported)."""
 
-    status: VehicleStatus
-    sim: object
+    status: VehicleSnapshot
+    vehicle: Vehicle
     dialect: Dialect
     time_boot_ms: int
     mission_seq_offset: int
@@ -53,21 +57,21 @@ class Context:
 
 
 def _sys_status(c: Context) -> mav.MAVLink_message:
-    s, sim = c.status, c.sim
+    s = c.status
     health = SENSORS_PRESENT
     if not s.gps_fix:
         health &= ~mav.MAV_SYS_STATUS_SENSOR_GPS
-    if not sim.sensors.baro.enabled:
+    if not s.sensors.baro_enabled:
         health &= ~mav.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
     if not s.prearm_ok:
         health &= ~mav.MAV_SYS_STATUS_PREARM_CHECK
-    if not sim.fc.est.attitude_ok:   # as ArduPilot: AHRS unhealthy while the attitude estimate is not
+    if not s.attitude_ok:   # as ArduPilot: AHRS unhealthy while the attitude estimate is not
         health &= ~mav.MAV_SYS_STATUS_AHRS
     if s.crashed:
         health &= ~mav.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
     present = SENSORS_PRESENT
     enabled = SENSORS_PRESENT
-    if int(sim.params["FENCE_ENABLE"]):
+    if s.fence_enabled:
         present |= mav.MAV_SYS_STATUS_GEOFENCE
         enabled |= mav.MAV_SYS_STATUS_GEOFENCE
     if "fence" not in s.failsafes:   # ArduPilot: healthy unless breached, even with no fence
@@ -106,14 +110,14 @@ def _attitude_quaternion(c: Context) -> mav.MAVLink_message:
 
 
 def _global(c: Context) -> tuple[int, int, int]:
-    lat, lon, alt = c.sim.fc.global_from_local(c.status.position)
+    lat, lon, alt = c.vehicle.global_from_local(c.status.position)
     return cv.e7(lat), cv.e7(lon), cv.mm(alt)
 
 
 def _global_position_int(c: Context) -> mav.MAVLink_message:
     s = c.status
     lat, lon, alt = _global(c)
-    rel = cv.mm(s.position[2] - c.sim.fc.home_local[2])
+    rel = cv.mm(s.position[2] - s.home_local[2])
     vn, ve, vd = cv.ned_from_enu(s.velocity)
     return mav.MAVLink_global_position_int_message(
         c.time_boot_ms, lat, lon, alt, rel, cv.clamp_int(cv.cm(vn), -INT16_MAX, INT16_MAX),
@@ -129,7 +133,7 @@ def _local_position_ned(c: Context) -> mav.MAVLink_message:
 
 
 def _gps_raw_int(c: Context) -> mav.MAVLink_message:
-    sample = c.sim.last_gps
+    sample = c.status.sensors.gps
     t_us = c.time_boot_ms * 1000
     if sample is None or not math.isfinite(sample.lat_deg):
         fix = int(sample.fix_type) if sample is not None else mav.GPS_FIX_TYPE_NO_GPS
@@ -147,15 +151,15 @@ def _gps_raw_int(c: Context) -> mav.MAVLink_message:
 def _vfr_hud(c: Context) -> mav.MAVLink_message:
     s = c.status
     gs = math.hypot(s.velocity[0], s.velocity[1])
-    alt = c.sim.fc.origin.alt_m + s.position[2]
-    throttle = round(100 * s.target_thrust / c.sim.fc.model.max_thrust) if s.armed else 0
+    alt = c.vehicle.global_from_local(s.position)[2]
+    throttle = round(100 * s.target_thrust / s.figures.max_thrust) if s.armed else 0
     return mav.MAVLink_vfr_hud_message(gs, gs, round(cv.compass_deg(s.euler[2])) % 360, throttle, alt,
                                        s.velocity[2])
 
 
 def _battery_status(c: Context) -> mav.MAVLink_message:
-    s, sim = c.status, c.sim
-    volts, function, kind = c.flavour.battery_cells(s.battery_voltage, sim.battery.config.cells)
+    s = c.status
+    volts, function, kind = c.flavour.battery_cells(s.battery_voltage, s.battery_cells)
     return mav.MAVLink_battery_status_message(
         0, function, kind, INT16_MAX, volts,
         cv.clamp_int(int(s.battery_current * 100), -1, INT16_MAX), int(s.battery_consumed_mah), -1,
@@ -163,9 +167,9 @@ def _battery_status(c: Context) -> mav.MAVLink_message:
 
 
 def _home_position(c: Context) -> mav.MAVLink_message:
-    fc = c.sim.fc
-    lat, lon, alt = fc.home_geo
-    n, e, d = cv.ned_from_enu(fc.home_local)
+    s = c.status
+    lat, lon, alt = s.home
+    n, e, d = cv.ned_from_enu(s.home_local)
     return mav.MAVLink_home_position_message(cv.e7(lat), cv.e7(lon), cv.mm(alt), n, e, d, [1.0, 0.0, 0.0, 0.0],
                                              0.0, 0.0, 0.0, c.time_boot_ms * 1000)
 
@@ -175,14 +179,14 @@ def _extended_sys_state(c: Context) -> mav.MAVLink_message:
 
 
 def _servo_output_raw(c: Context) -> mav.MAVLink_message:
-    s, fc = c.status, c.sim.fc
-    wmax = fc.model.max_rotor_speed
+    s = c.status
+    wmax = s.figures.max_rotor_speed
     pwm = [int(1000 + 1000 * min(1.0, w / wmax)) if s.armed else 1000 for w in s.rotor_commands]
     return mav.MAVLink_servo_output_raw_message(c.time_boot_ms * 1000, 0, *pwm, 0, 0, 0, 0)
 
 
 def _rc_channels(c: Context) -> mav.MAVLink_message:
-    sticks = c.sim.fc.pilot
+    sticks = c.status.pilot
     if sticks is None:
         chans = [0] * 18
         count = 0
@@ -217,12 +221,12 @@ def _position_target_local_ned(c: Context) -> mav.MAVLink_message:
 
 
 def _position_target_global_int(c: Context) -> mav.MAVLink_message:
-    s, fc = c.status, c.sim.fc
-    lat, lon, _ = fc.global_from_local(s.target_position)
+    s = c.status
+    lat, lon, _ = c.vehicle.global_from_local(s.target_position)
     vn, ve, vd = cv.ned_from_enu(s.target_velocity)
     return mav.MAVLink_position_target_global_int_message(
         c.time_boot_ms, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, _TARGET_MASK, cv.e7(lat), cv.e7(lon),
-        s.target_position[2] - fc.home_local[2], vn, ve, vd, 0, 0, 0, cv.yaw_ned_from_enu(s.target_euler[2]), 0)
+        s.target_position[2] - s.home_local[2], vn, ve, vd, 0, 0, 0, cv.yaw_ned_from_enu(s.target_euler[2]), 0)
 
 
 def _mission_current(c: Context) -> mav.MAVLink_message:
@@ -230,7 +234,7 @@ def _mission_current(c: Context) -> mav.MAVLink_message:
 
 
 def _raw_imu(c: Context) -> mav.MAVLink_message:
-    imu, mag_sample = c.sim.last_imu, c.sim.last_mag
+    imu, mag_sample = c.status.sensors.imu, c.status.sensors.mag
     t_us = c.time_boot_ms * 1000
     if imu is None:
         return mav.MAVLink_raw_imu_message(t_us, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0)
@@ -238,19 +242,19 @@ def _raw_imu(c: Context) -> mav.MAVLink_message:
     gx, gy, gz = cv.frd_from_flu(imu.gyro)
     mag = mag_sample.field_gauss if mag_sample is not None else (0.0, 0.0, 0.0)
     mx, my, mz = cv.frd_from_flu(mag)
-    g = 9.80665
 
     def i16(v: float) -> int:
         return cv.clamp_int(round(v), -32768, 32767)
 
     # RAW_IMU carries milli-g of specific force (about -1000 on z at rest, FRD), milli-rad/s and milli-gauss.
-    return mav.MAVLink_raw_imu_message(t_us, i16(ax / g * 1000), i16(ay / g * 1000), i16(az / g * 1000),
+    return mav.MAVLink_raw_imu_message(t_us, i16(cv.milli_g(ax)), i16(cv.milli_g(ay)), i16(cv.milli_g(az)),
                                        i16(gx * 1000), i16(gy * 1000), i16(gz * 1000), i16(mx * 1000),
                                        i16(my * 1000), i16(mz * 1000), 0, 0)
 
 
 def _scaled_pressure(c: Context) -> mav.MAVLink_message:
-    baro = c.sim.last_baro if c.sim.sensors.baro.enabled else None
+    sensors = c.status.sensors
+    baro = sensors.baro if sensors.baro_enabled else None
     if baro is None:
         return mav.MAVLink_scaled_pressure_message(c.time_boot_ms, 0.0, 0.0, 0, 0)
     return mav.MAVLink_scaled_pressure_message(c.time_boot_ms, baro.pressure / 100.0, 0.0,
@@ -263,20 +267,21 @@ def _hil_state_quaternion(c: Context) -> mav.MAVLink_message:
     Sent only on request (SET_MESSAGE_INTERVAL / REQUEST_MESSAGE), so a client can hold the telemetry it is
     given against the truth of the flight.
     """
-    q, fc = c.sim.quad, c.sim.fc
-    lat, lon, alt = fc.global_from_local(q.position)
+    q = c.status.truth
+    if q is None:
+        raise ValueError("no true state: this vehicle's harness gives none")
+    lat, lon, alt = c.vehicle.global_from_local(q.position)
     w, x, y, z = cv.quat_ned_from_euler_enu(q.euler)
     p, qr, r = cv.frd_from_flu(q.body_rates)
     vn, ve, vd = cv.ned_from_enu(q.velocity)
     ax, ay, az = cv.frd_from_flu(q.specific_force)
-    g = 9.80665
     speed = cv.clamp_int(cv.cm(math.sqrt(vn * vn + ve * ve + vd * vd)), 0, UINT16_MAX)
 
     def cms(v: float) -> int:
         return cv.clamp_int(cv.cm(v), -INT16_MAX, INT16_MAX)
 
     def milli_g(v: float) -> int:
-        return cv.clamp_int(round(v / g * 1000), -INT16_MAX, INT16_MAX)
+        return cv.clamp_int(round(cv.milli_g(v)), -INT16_MAX, INT16_MAX)
 
     return mav.MAVLink_hil_state_quaternion_message(
         c.time_boot_ms * 1000, [w, x, y, z], p, qr, r, cv.e7(lat), cv.e7(lon), cv.mm(alt), cms(vn), cms(ve),

@@ -77,7 +77,7 @@ def gcs_log(tmp_path_factory) -> Path:
     port = _free_port()
     opts = RunOptions(log_dir=str(out))
     sim = build_simulation(opts)
-    bridge = MavlinkBridge(sim, [parse_link_url(f"udpin:127.0.0.1:{port}")], sysid=1)
+    bridge = MavlinkBridge(sim.vehicle, [parse_link_url(f"udpin:127.0.0.1:{port}")], sysid=1)
     sim.observers.append(lambda _s: bridge.pump())
     logger = start_log(sim, opts, 1, bridge)
     gcs = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=255, source_component=190)

@@ -77,7 +77,7 @@ def test_flight_time_ends_at_the_landing_not_at_the_end_of_the_log(tmp_path):
     the true airborne time observed every tick (from leaving the ground to touchdown) within 0.1 s (two
     /vehicle/state samples at 20 Hz), not that plus the 30 s on the ground."""
     sim = build_simulation(RunOptions())
-    logger = FlightLogger(tmp_path / "f.mcap", sim, run_record(RunOptions(), sim))
+    logger = FlightLogger(tmp_path / "f.mcap", sim.vehicle, run_record(RunOptions(), sim))
     v = sim.vehicle
     sim.run(30.0, until=lambda s: not s.fc.prearm_failures())
     times = {"up": None, "down": None}

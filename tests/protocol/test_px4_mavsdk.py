@@ -35,7 +35,7 @@ from mavsdk.plugins.telemetry.telemetry import FlightMode, LandedState
 from pymavlink.dialects.v20 import ardupilotmega as mav
 from test_mavsdk import HOME, HOME_ARG, Client, Truth, angle_diff_deg, geo_of, interpolate, local_ne
 
-from mavlink_bridge.dialect import PX4_AUTO_LAND, PX4_AUTO_LOITER, PX4_AUTO_RTL, PX4_OFFBOARD, PX4_POSCTL
+from mavlink_bridge.px4_modes import PX4_AUTO_LAND, PX4_AUTO_LOITER, PX4_AUTO_RTL, PX4_OFFBOARD, PX4_POSCTL
 from sim.geodesy import Home, distance_m
 
 pytestmark = pytest.mark.protocol

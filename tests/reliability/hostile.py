@@ -317,7 +317,7 @@ class Bench:
         self.opts = RunOptions(seed=seed, log_dir=str(tmp_path / "logs"), no_log=not log,
                                extra_params={"VFC_EST_TRUTH": int(truth)})
         self.sim = build_simulation(self.opts)
-        self.bridge = MavlinkBridge(self.sim, [LinkSpec("udpin", "127.0.0.1", self.port)],
+        self.bridge = MavlinkBridge(self.sim.vehicle, [LinkSpec("udpin", "127.0.0.1", self.port)],
                                     clock=lambda: self.sim.time)
         self.sim.observers.append(lambda _s: self.bridge.pump())
         self.logger = start_log(self.sim, self.opts, 1, self.bridge)

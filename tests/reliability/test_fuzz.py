@@ -549,7 +549,7 @@ def _vehicle_vocabulary() -> tuple[tuple[int, ...], tuple[str, ...]]:
     from vfc.app.options import RunOptions, build_simulation
 
     sim = build_simulation(RunOptions(no_log=True))
-    bridge = MavlinkBridge(sim, [])
+    bridge = MavlinkBridge(sim.vehicle, [])
     return tuple(sorted(bridge.commands.handlers)), tuple(sim.params.names())
 
 

@@ -54,24 +54,8 @@ FORBIDDEN_ATTRIBUTES = {"fc", "sim"}
 # Violations of today's tree that issue 10's work removes. Each entry must still occur (a fixed one has to be
 # deleted here); anything not listed fails at once. Empty when the issue is done.
 KNOWN: set[str] = {
-    "cycle: mavlink_bridge.dialect <-> mavlink_bridge.px4",
-    "logs.writer -> sim.sensors",
-    "logs.writer -> vfc.control",
-    "logs.writer: .fc",
-    "logs.writer: .sim",
-    "mavlink_bridge.bridge: .fc",
-    "mavlink_bridge.bridge: .sim",
-    "mavlink_bridge.commands: .fc",
-    "mavlink_bridge.dialect: .fc",
-    "mavlink_bridge.missions: .fc",
-    "mavlink_bridge.offboard: .fc",
     "mavlink_bridge.px4: .fc",
-    "mavlink_bridge.px4: .sim",
-    "mavlink_bridge.telemetry: .fc",
-    "mavlink_bridge.telemetry: .sim",
     "typed cycle: vfc.failsafe <-> vfc.flight_controller <-> vfc.modes <-> vfc.orbit <-> vfc.rc_input",
-    "typed cycle: vfc.sitl <-> vfc.sitl.simulation <-> vfc.vehicle",
-    "vfc.vehicle -> vfc.sitl",
 }
 
 

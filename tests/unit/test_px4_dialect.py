@@ -13,21 +13,19 @@ from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from mavlink_bridge.bridge import MavlinkBridge
 from mavlink_bridge.commands import Command
-from mavlink_bridge.dialect import (
-    ARDUPILOT,
-    PX4,
+from mavlink_bridge.dialect import ARDUPILOT, PX4, dialect_named
+from mavlink_bridge.links import default_links
+from mavlink_bridge.params import ParamAlias, decode_value, encode_value
+from mavlink_bridge.px4_modes import (
     PX4_ACCEPTED,
     PX4_AUTO_LOITER,
     PX4_AUTO_MISSION,
     PX4_AUTO_TAKEOFF,
     PX4_MODES,
     PX4_OFFBOARD,
-    dialect_named,
     px4_custom_mode,
     px4_mode_parts,
 )
-from mavlink_bridge.links import default_links
-from mavlink_bridge.params import ParamAlias, decode_value, encode_value
 from vfc.app.options import RunOptions, build_simulation
 from vfc.mission import Cmd, Frame, Mission, MissionItem
 from vfc.params import ParamError, ParamRegistry, ParamSpec, ParamType
@@ -153,7 +151,7 @@ class Px4Vehicle:
     def __init__(self, **params: float) -> None:
         self.sim = build_simulation(RunOptions(flavour="px4", home=HOME, extra_params=dict(params)))
         self.wall = 0.0
-        self.bridge = MavlinkBridge(self.sim, [], dialect=PX4, clock=lambda: self.wall)
+        self.bridge = MavlinkBridge(self.sim.vehicle, [], dialect=PX4, clock=lambda: self.wall)
         self.sent: list[tuple[float, object]] = []
         self.bridge.sent_listeners.append(lambda msg: self.sent.append((self.sim.time, msg)))
         self.sim.observers.append(self._tick)

@@ -16,7 +16,7 @@ from vfc.app.recording import start_log
 from vfc.mission import Mission, MissionFileError, MissionRejected, load_mission, validate_mission
 from vfc.mission.items import Cmd
 from vfc.sitl import Simulation
-from vfc.tracking import TRACKING_ERROR_OF, TRACKING_RATE_HZ, cross_track_error, max_tracking_error
+from vfc.tracking import TRACKING_ERROR_OF, TRACKING_RATE_HZ, max_tracking_error
 from vfc.types import Mode
 
 log = logging.getLogger("vfc")
@@ -252,8 +252,8 @@ def fly_loaded(sim: Simulation, mission: Mission, opts: RunOptions, progress, ti
             touchdown_time = s.time
 
     def sample_tracking(_tick: int) -> None:
-        fc = sim.fc
-        tracking.append((fc.mode, fc.landed_state, cross_track_error(fc)))
+        s = sim.vehicle.snapshot()
+        tracking.append((s.mode, s.landed_state, s.xtrack_error))
 
     outcome = FlightOutcome()
     energy_at_start = sim.battery.stored_energy_wh

@@ -60,5 +60,5 @@ def status_line(sim: Simulation, rtf: float) -> str:
     speed = math.hypot(s.velocity[0], s.velocity[1])
     item = f"{s.mission_current + 1}/{s.mission_count}" if s.mission_count else "-"
     armed = "ARMED" if s.armed else "disarmed"
-    return (f"t {s.time:7.1f} s  {s.mode.value:9s} {armed:8s} alt {s.position[2] - sim.fc.home_local[2]:6.1f} m  "
+    return (f"t {s.time:7.1f} s  {s.mode.value:9s} {armed:8s} alt {s.position[2] - s.home_local[2]:6.1f} m  "
             f"speed {speed:4.1f} m/s  item {item:7s} x{rtf:6.1f}")

@@ -22,7 +22,7 @@ def start_log(sim: Simulation, opts: RunOptions, sysid: int, bridge=None):
 
     path = Path(opts.log_dir or DEFAULT_LOG_DIR) / log_file_name(opts.airframe, sysid)
     try:
-        logger = FlightLogger(path, sim, run_record(opts, sim))
+        logger = FlightLogger(path, sim.vehicle, run_record(opts, sim))
     except OSError as err:
         log.error("cannot write the log %s: %s (flying without a log)", path, err.strerror or err)
         print(f"vfc: warning: cannot write the log {path}: {err.strerror or err}; flying without a log",

@@ -209,7 +209,7 @@ class StateCheck:
         if tick > want:
             raise ResimError(f"the log's {STATE.topic} sample at t = {want / self.sim.base_rate:.6f} s "
                              "is not on a controller tick")
-        got = state_message(self.sim)
+        got = state_message(self.sim.vehicle.snapshot())
         logged = self.payloads[self.index]
         if got != logged:
             self.divergence = first_difference(logged, got)
@@ -309,7 +309,7 @@ def _resim_run(flight: FlightLog, sim: Simulation, opts: RunOptions, check: Stat
     decisions = [(_tick(ns, base, rate), bool(_LINK.unpack(raw)[1]))
                  for ns, raw in zip(flight.log_times(ch.LINK_TOPIC).tolist(), flight.raw(ch.LINK_TOPIC))]
     sysid = opts.sysid if opts.sysid is not None else opts.instance + 1
-    bridge = MavlinkBridge(sim, [], dialect=dialect_named(getattr(opts, "flavour", "ardupilot")), sysid=sysid,
+    bridge = MavlinkBridge(sim.vehicle, [], dialect=dialect_named(getattr(opts, "flavour", "ardupilot")), sysid=sysid,
                            instance=opts.instance, clock=clock, watch_gcs_link=False)
     links: dict[int, ReplayLink] = {}
     sim.observers.append(lambda _s: bridge.pump())

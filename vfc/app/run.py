@@ -14,6 +14,7 @@ from collections.abc import Callable
 from vfc.app.options import RunOptions, build_simulation
 from vfc.app.pacing import Pacer, status_line
 from vfc.app.recording import served_logs, start_log
+from vfc.sitl import Simulation
 
 log = logging.getLogger("vfc")
 
@@ -44,7 +45,7 @@ def run_vehicle(opts: RunOptions, out=sys.stdout) -> int:
     opts.extra_params.setdefault("SYSID_THISMAV", sysid)
     sim = build_simulation(opts)
     logger = {"now": None}
-    bridge = MavlinkBridge(sim, specs, dialect=dialect, sysid=sysid, instance=opts.instance,
+    bridge = MavlinkBridge(sim.vehicle, specs, dialect=dialect, sysid=sysid, instance=opts.instance,
                            signing_key=opts.signing_key, log_files=served_logs(opts, lambda: logger["now"]))
     sim.observers.append(lambda _s: bridge.pump())
     logger["now"] = start_log(sim, opts, sysid, bridge)
@@ -65,6 +66,7 @@ def run_vehicle(opts: RunOptions, out=sys.stdout) -> int:
         print(f"vfc: log {logger['now'].path}", file=out)
     out.flush()
     stop = {"now": False}
+    now = {"sim": sim}   # the simulation flying now (a reboot makes a new one)
 
     def on_signal(signum, frame) -> None:
         stop["now"] = True
@@ -78,29 +80,29 @@ def run_vehicle(opts: RunOptions, out=sys.stdout) -> int:
 
     def show() -> None:
         if tty:
-            out.write("\r" + status_line(sim, pacer.real_time_factor(sim.time)) + "\033[K")
+            out.write("\r" + status_line(now["sim"], pacer.real_time_factor(now["sim"].time)) + "\033[K")
             out.flush()
 
     def done() -> bool:
         if bridge.reboot_requested:
             if logger["now"] is not None:
                 logger["now"].close()
-            reboot_vehicle(bridge, opts)
-            logger["now"] = start_log(bridge.sim, opts, sysid, bridge)
+            now["sim"] = reboot_vehicle(bridge, opts)
+            logger["now"] = start_log(now["sim"], opts, sysid, bridge)
             if logger["now"] is not None:
                 print(f"\nvfc: rebooted; log {logger['now'].path}", file=out, flush=True)
             pacer.restart(0.0)
-        return stop["now"] or (end is not None and bridge.sim.time >= end)
+        return stop["now"] or (end is not None and now["sim"].time >= end)
 
     try:
         while not done():
-            delay = pacer.wait(bridge.sim.time)
+            delay = pacer.wait(now["sim"].time)
             if delay > 0.0005:
                 wait(min(delay, 0.05))
                 continue
-            before = bridge.sim.time
-            bridge.sim.step()
-            if math.floor(bridge.sim.time) != math.floor(before):
+            before = now["sim"].time
+            now["sim"].step()
+            if math.floor(now["sim"].time) != math.floor(before):
                 show()
     except KeyboardInterrupt:
         pass
@@ -111,7 +113,7 @@ def run_vehicle(opts: RunOptions, out=sys.stdout) -> int:
             logger["now"].close()
     if tty:
         out.write("\n")
-    print(f"vfc: stopped at t = {bridge.sim.time:.1f} s", file=out, flush=True)
+    print(f"vfc: stopped at t = {now['sim'].time:.1f} s", file=out, flush=True)
     if bridge.signing.active or any(bridge.signing.counters.values()):
         print(f"vfc: signing: {bridge.signing.summary()}", file=out, flush=True)
     if logger["now"] is not None:
@@ -120,11 +122,13 @@ def run_vehicle(opts: RunOptions, out=sys.stdout) -> int:
     return 0
 
 
-def reboot_vehicle(bridge, opts: RunOptions) -> None:
-    """PREFLIGHT_REBOOT_SHUTDOWN: a fresh vehicle with the same options and the current parameter values."""
-    values = bridge.sim.params.snapshot()
+def reboot_vehicle(bridge, opts: RunOptions) -> Simulation:
+    """PREFLIGHT_REBOOT_SHUTDOWN: a fresh vehicle with the same options and the current parameter values, the
+    bridge speaking for it; returns its simulation."""
+    values = bridge.vehicle.params.snapshot()
     new_opts = RunOptions(**{**opts.__dict__, "extra_params": {**opts.extra_params, **values}})
     new_opts.params_file = None
     sim = build_simulation(new_opts)
     sim.observers.append(lambda _s: bridge.pump())
-    bridge.rebind(sim)
+    bridge.rebind(sim.vehicle)
+    return sim

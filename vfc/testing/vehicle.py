@@ -190,7 +190,7 @@ class TestVehicle:
         self.options = opts
         self.sim = build_simulation(opts)
         specs = [LinkSpec("udpout", "127.0.0.1", self.proxy.port), LinkSpec("udpin", "127.0.0.1", 0)]
-        self.bridge = MavlinkBridge(self.sim, specs, dialect=dialect_named(config.flavour), sysid=config.sysid,
+        self.bridge = MavlinkBridge(self.sim.vehicle, specs, dialect=dialect_named(config.flavour), sysid=config.sysid,
                                     signing_key=config.signing_key)
         self.port = self.bridge.links[1].local_address[1]
         self.sim.observers.append(lambda _s: self.bridge.pump())
@@ -312,8 +312,7 @@ class TestVehicle:
             self.logger.close()
         self.bridge.taps.clear()
         self.bridge.link_listeners.clear()
-        reboot_vehicle(self.bridge, self.options)
-        self.sim = self.bridge.sim
+        self.sim = reboot_vehicle(self.bridge, self.options)
         self.logger = start_log(self.sim, self.options, self.sysid, self.bridge)
         if self.logger is not None:
             self.log_paths.append(Path(self.logger.path))
