@@ -259,7 +259,7 @@ class MavlinkBridge:
         if self.paced:
             self.paced.pump(now, self.send, alive=lambda peer: peer.link.peers.get(peer.address) is peer)
         if self.vehicle.tick % PREARM_CHECK_TICKS == 0:
-            armable = self.vehicle.snapshot().prearm_ok
+            armable = not self.vehicle.prearm_failures()   # cheaper than a snapshot, 40 times a second
             if armable != self._armable:      # tell clients at once, not at the next SYS_STATUS
                 self._armable = armable
                 self.send_now(mav.MAVLINK_MSG_ID_SYS_STATUS)

@@ -99,6 +99,7 @@ class Vehicle:
         self._snapshot_key: tuple[int, float] = (-1, math.nan)
         model = controller.model
         self._figures = VehicleFigures(model.max_thrust, model.max_rotor_speed, model.mass)
+        self._fence_enabled = bool(int(controller.params["FENCE_ENABLE"]))   # kept by _on_param
         controller.listeners.append(self._on_event)
         controller.params.on_change(self._on_param)
 
@@ -175,7 +176,7 @@ class Vehicle:
             target_thrust=t.thrust,
             rotor_commands=fc.rotor_commands, failsafes=tuple(sorted(fc.failsafes)), gps_fix=fc.gps_fix,
             prearm_ok=not fc.prearm_failures(), crashed=fc.crashed,
-            fence_enabled=bool(int(fc.params["FENCE_ENABLE"])), pilot=fc.pilot,
+            fence_enabled=self._fence_enabled, pilot=fc.pilot,
             sensors=h.sensors(), truth=h.truth() if h.truth is not None else None, figures=self._figures)
 
     def _on_event(self, ev: Event) -> None:
@@ -183,6 +184,8 @@ class Vehicle:
 
     def _on_param(self, name: str, old: float, new: float) -> None:
         self._snapshot = None
+        if name == "FENCE_ENABLE":
+            self._fence_enabled = bool(int(new))
 
     @property
     def mission(self) -> Mission:

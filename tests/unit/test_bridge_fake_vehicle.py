@@ -92,6 +92,9 @@ class FakeVehicle:
     def time_us(self) -> int:
         return self.snap.time_us
 
+    def prearm_failures(self) -> list[str]:
+        return [] if self.snap.prearm_ok else ["need 3D GPS fix"]
+
     def global_from_local(self, pos):
         lat, lon, _ = self.ltp.geodetic_from_enu(pos[0], pos[1], 0.0)
         return (lat, lon, HOME.alt_m + pos[2])
