@@ -56,7 +56,7 @@ class Scheduler:
         self._build()
         return task
 
-    def remove(self, task: Task) -> None:
+    def remove(self, task: object) -> None:
         """Take a task out of the table (a log closing, say)."""
         if task in self.tasks:
             self.tasks.remove(task)

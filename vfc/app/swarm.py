@@ -178,7 +178,7 @@ def run_swarm(opts: SwarmOptions, out=sys.stdout, ports_of: Callable[[int], tupl
             holder: dict[str, Any] = {"now": None}
             sysid = _sysid(vopts)
             links = [LinkSpec("udpout", "127.0.0.1", port) for port in ports_of(vopts.instance)]
-            bridge = MavlinkBridge(sim, links, dialect=dialect,
+            bridge = MavlinkBridge(sim.vehicle, links, dialect=dialect,
                                    sysid=sysid, instance=vopts.instance,
                                    log_files=served_logs(vopts, lambda h=holder: h["now"]))  # type: ignore[misc]  # default-bound holder
             if shared is not None:
@@ -237,9 +237,9 @@ def run_swarm(opts: SwarmOptions, out=sys.stdout, ports_of: Callable[[int], tupl
                 continue
             if m.logger is not None:
                 m.logger.close()
-            reboot_vehicle(m.bridge, m.opts)
-            swarm.replace(index, m.bridge.sim)
-            m.logger = m.holder["now"] = start_log(m.bridge.sim, m.opts, _sysid(m.opts), m.bridge)
+            sim = reboot_vehicle(m.bridge, m.opts)
+            swarm.replace(index, sim)
+            m.logger = m.holder["now"] = start_log(sim, m.opts, _sysid(m.opts), m.bridge)
             print(f"\nvfc: sysid {m.opts.sysid} rebooted" + (f"; log {m.logger.path}" if m.logger else ""),
                   file=out, flush=True)
 

@@ -20,13 +20,13 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, NamedTuple
 
-from vfc.types import Mode, Severity
+from vfc.types import Mode, Severity, StrValueEnum
 
 if TYPE_CHECKING:
     from vfc.failsafe.settings import FailsafeSettings
 
 
-class Failsafe(enum.StrEnum):
+class Failsafe(StrValueEnum):
     """The failsafes, by the name the vehicle reports (``VehicleStatus.failsafes``, the log's bits)."""
 
     CRASH = "crash"
