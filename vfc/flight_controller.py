@@ -28,8 +28,10 @@ from vfc.control.model import VehicleModel
 from vfc.control.position import PositionController, altitude_thrust
 from vfc.guidance import Guidance
 from vfc.mission.items import Fence, Mission
+from vfc.mission.runner import MissionRunner
+from vfc.modes import MODE_TABLE
 from vfc.params import ParamRegistry
-from vfc.rc_input import RcInput
+from vfc.rc_input import MODE_FROM_NUMBER, RcInput
 from vfc.types import (
     ACCEPTED,
     ARMABLE_MODES,
@@ -68,8 +70,6 @@ class FlightController:
 
     def __init__(self, model: VehicleModel, params: ParamRegistry, home: Home,
                  attitude_rate: float = 400.0, navigation_rate: float = 50.0) -> None:
-        from vfc import modes  # the mode table refers back to this class
-
         self.model = model
         self.params = params
         self.origin = home
@@ -105,7 +105,7 @@ class FlightController:
         self.events: deque[Event] = deque(maxlen=EVENT_BACKLOG)   # the latest, for drain_events
         self.listeners: list[Callable[[Event], None]] = []
         self.mission = Mission(items=(), home=None)
-        self.mission_runner = modes.MissionRunner(self)
+        self.mission_runner = MissionRunner(self)
         self.failsafes: set[str] = set()
         self.fence: Fence | None = None     # inclusion/exclusion zones (FENCE_TYPE bit 4)
         self.battery_monitor = failsafe.BatteryMonitor()
@@ -117,7 +117,7 @@ class FlightController:
         self.gcs_link_external = False
         self.gcs_link_lost = False
         self.crashed = False
-        self._mode_table = modes.MODE_TABLE
+        self._mode_table = MODE_TABLE
         self.mode = Mode.STABILIZE
         self.handler = self._mode_table[Mode.STABILIZE](self)
         self._landed_timer = 0.0
@@ -185,6 +185,18 @@ class FlightController:
         why = f" ({reason})" if reason else ""
         self.emit(Severity.INFO, f"Mode {mode.value}{why}", "mode")
         return ACCEPTED
+
+    def _read_mode_switch(self, now: float) -> None:
+        """Set the mode the FLTMODE_CH switch selects when its position changed (``vfc.rc_input``)."""
+        moved = self.rc.update_mode_switch(self.params, now)
+        if moved is None:
+            return
+        slot, number = moved
+        mode = MODE_FROM_NUMBER.get(number)
+        if mode is None:
+            self.emit(Severity.WARNING, f"Mode switch: mode {number} (FLTMODE{slot}) is not flown", "mode")
+            return
+        self.set_mode(mode, "RC mode switch")
 
     # --- arming -----------------------------------------------------------------------------------------
     def prearm_failures(self) -> list[str]:
@@ -354,7 +366,7 @@ class FlightController:
         """Navigation loop: mode guidance, position control, land detection, mission progress."""
         self.time = time
         self._refresh_config()
-        self.rc.update_mode_switch(self, time)
+        self._read_mode_switch(time)
         if self.armed and self.landed and not self.taking_off and not self.handler.wants_thrust():
             self._on_ground_idle()
         else:
@@ -397,16 +409,14 @@ class FlightController:
             ref = self.guidance.ref
             self.guidance.shaper.update(ref, (est.vel[0], est.vel[1], climb_rate or 0.0), dt, est.pos)
             ref.pos[0], ref.pos[1] = est.pos[0], est.pos[1]
-            g = self.cfg.position_gains.z
-            pc = self.position_control
-            e = ref.pos[2] - est.pos[2]
-            if not self.landed:
-                pc._integral[2] = max(-g.i_limit, min(g.i_limit, pc._integral[2] + g.ki * e * dt))
-            d_z = ref.acc[2] + g.kp * e + g.kd * (ref.vel[2] - est.vel[2]) + pc._integral[2]
-            d_z = max(d_z, -lim.max_accel_z_down)
+            d_z = self.position_control.vertical_accel(ref, est.pos[2], est.vel[2], dt, integrate=not self.landed)
             thrust = altitude_thrust(d_z, est.euler[0], est.euler[1], self.model.mass, self.model.gravity)
         thrust = max(lim.thrust_min, min(lim.thrust_max, thrust))
         self.target = AttitudeTarget(roll, pitch, self._yaw_manual, yaw_rate, thrust)
+
+    def hold_yaw(self, yaw: float) -> None:
+        """The heading [rad ENU] ``fly_attitude`` holds from now (its yaw rate turns it from there)."""
+        self._yaw_manual = yaw
 
     def hold_position_here(self) -> None:
         """Bumpless start of a position mode: the reference starts on the vehicle and stops smoothly."""

@@ -12,6 +12,7 @@ position controller follows (Luukkonen eq. (29) takes its position, velocity and
 
 from __future__ import annotations
 
+import enum
 import math
 from dataclasses import dataclass
 
@@ -19,6 +20,16 @@ from sim.rotation import wrap_pi
 from vfc.control.position import Reference
 from vfc.control.trajectory import SpeedLimits, StraightLeg
 from vfc.control.velocity import VelocityShaper
+
+
+class GuidanceKind(enum.Enum):
+    """The active behaviour (see the module docstring)."""
+
+    HOLD = "hold"
+    GOTO = "goto"
+    VELOCITY = "velocity"
+    DESCEND = "descend"
+    CIRCLE = "circle"
 
 
 @dataclass(slots=True)
@@ -42,7 +53,7 @@ class Guidance:
 
     def __init__(self, limits: SpeedLimits, yaw_slew: float) -> None:
         self.ref = Reference()
-        self.kind = "hold"
+        self.kind = GuidanceKind.HOLD
         self.leg: StraightLeg | None = None
         self.circle: Circle | None = None
         self.target_vel = (0.0, 0.0, 0.0)
@@ -74,7 +85,7 @@ class Guidance:
     # --- behaviours ---------------------------------------------------------------------------------
     def hold(self) -> None:
         """Stop smoothly and hold where the reference stops."""
-        self.kind = "hold"
+        self.kind = GuidanceKind.HOLD
         self.leg = None
         self.target_vel = (0.0, 0.0, 0.0)
 
@@ -86,19 +97,19 @@ class Guidance:
         # Carry on at the current speed if it points along the new leg (no stop-and-go at a retarget).
         along = sum(r.vel[i] * self.leg.direction[i] for i in range(3))
         self.leg.v = max(0.0, min(along, speed, self.leg.v_max))
-        self.kind = "goto"
+        self.kind = GuidanceKind.GOTO
         return self.leg
 
     def velocity(self, vel: tuple[float, float, float], timeout: float = math.inf) -> None:
         """Follow ``vel`` (ENU, m/s) for ``timeout`` seconds of simulated time, then stop."""
-        self.kind = "velocity"
+        self.kind = GuidanceKind.VELOCITY
         self.leg = None
         self.target_vel = vel
         self.velocity_timeout = timeout
 
     def descend(self, speed: float) -> None:
         """Descend at ``speed`` [m/s] holding the horizontal position."""
-        self.kind = "descend"
+        self.kind = GuidanceKind.DESCEND
         self.leg = None
         self.target_vel = (0.0, 0.0, -abs(speed))
 
@@ -115,7 +126,7 @@ class Guidance:
         speed = min(speed, math.sqrt(accel * radius))
         rate = speed / radius * (-1.0 if clockwise else 1.0)
         self.circle = Circle(center, radius, rate, accel / radius, angle, abs(turns) * 2.0 * math.pi)
-        self.kind = "circle"
+        self.kind = GuidanceKind.CIRCLE
         self.leg = None
 
     def face(self, yaw: float | None, rate: float = 0.0) -> None:
@@ -128,19 +139,19 @@ class Guidance:
     def update(self, dt: float, vehicle_pos: tuple[float, float, float]) -> None:
         """Advance the reference by ``dt`` seconds."""
         r = self.ref
-        if self.kind == "goto" and self.leg is not None:
+        if self.kind is GuidanceKind.GOTO and self.leg is not None:
             self.leg.advance(dt)
             self.leg.reference(r)
-        elif self.kind == "circle" and self.circle is not None:
+        elif self.kind is GuidanceKind.CIRCLE and self.circle is not None:
             self._update_circle(dt)
         else:
             target = self.target_vel
-            if self.kind == "velocity":
+            if self.kind is GuidanceKind.VELOCITY:
                 self.velocity_timeout -= dt
                 if self.velocity_timeout <= 0.0:
                     self.hold()
                     target = self.target_vel
-            elif self.kind == "hold":
+            elif self.kind is GuidanceKind.HOLD:
                 target = (0.0, 0.0, 0.0)
             self.shaper.update(r, target, dt, vehicle_pos)
         self._update_yaw(dt)

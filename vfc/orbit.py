@@ -13,10 +13,9 @@ from __future__ import annotations
 import enum
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
-if TYPE_CHECKING:
-    from vfc.flight_controller import FlightController
+from vfc.guidance import Guidance, GuidanceKind
+from vfc.types import NavEstimate
 
 RADIUS_MIN = 1.0         # m (FlightTaskOrbit's _radius_min)
 SPEED_MAX = 10.0         # m/s (FlightTaskOrbit's _velocity_max)
@@ -60,40 +59,41 @@ def clamp_request(req: OrbitRequest, max_radius: float) -> OrbitRequest:
 
 
 class Orbit:
-    """Flies one ``OrbitRequest`` through the controller's guidance (the GUIDED handler steps it)."""
+    """Flies one ``OrbitRequest`` through the controller's guidance (the GUIDED handler steps it), from the
+    estimate ``est`` it starts at."""
 
-    def __init__(self, fc: FlightController, req: OrbitRequest) -> None:
-        self.fc = fc
+    def __init__(self, guidance: Guidance, req: OrbitRequest, est: NavEstimate) -> None:
+        self.guidance = guidance
         self.req = req
         self.phase = OrbitPhase.APPROACH
-        self.initial_heading = fc.est.euler[2]
-        self._entry = self._nearest_point()
-        fc.guidance.goto(self._entry)
+        self.initial_heading = est.euler[2]
+        self._entry = self._nearest_point(est.pos)
+        guidance.goto(self._entry)
 
-    def _nearest_point(self) -> tuple[float, float, float]:
+    def _nearest_point(self, pos: tuple[float, float, float]) -> tuple[float, float, float]:
         cx, cy, cz = self.req.center
-        x, y, _ = self.fc.est.pos
+        x, y, _ = pos
         bearing = math.atan2(y - cy, x - cx) if math.hypot(x - cx, y - cy) > 1e-6 else 0.0
         r = abs(self.req.radius)
         return cx + r * math.cos(bearing), cy + r * math.sin(bearing), cz
 
-    def update(self) -> bool:
-        """Advance the phase and set the heading (before the controller flies the reference); False once
-        something else has taken the guidance over (a hold, a new target): the orbit is over."""
-        fc, req = self.fc, self.req
-        if fc.guidance.kind != ("goto" if self.phase is OrbitPhase.APPROACH else "circle"):
+    def update(self, pos: tuple[float, float, float]) -> bool:
+        """Advance the phase and set the heading from the estimated position ``pos`` (ENU, m), before the
+        controller flies the reference; False once something else has taken the guidance over (a hold, a
+        new target): the orbit is over."""
+        g, req = self.guidance, self.req
+        if g.kind is not (GuidanceKind.GOTO if self.phase is OrbitPhase.APPROACH else GuidanceKind.CIRCLE):
             return False
-        if self.phase is OrbitPhase.APPROACH and fc.guidance.leg_done and \
-                math.dist(fc.est.pos, self._entry) < ARRIVE_DISTANCE:
+        if self.phase is OrbitPhase.APPROACH and g.leg_done and math.dist(pos, self._entry) < ARRIVE_DISTANCE:
             self.phase = OrbitPhase.CIRCLING
-            fc.guidance.circle_around(req.center, abs(req.radius), req.speed, math.inf, req.radius > 0)
-        x, y, _ = fc.est.pos
+            g.circle_around(req.center, abs(req.radius), req.speed, math.inf, req.radius > 0)
+        x, y, _ = pos
         cx, cy, _ = req.center
         to_center = math.atan2(cy - y, cx - x)
         if req.yaw is OrbitYaw.FRONT_TO_CENTER:
-            fc.guidance.face(to_center)
+            g.face(to_center)
         elif req.yaw is OrbitYaw.FRONT_TANGENT:
-            fc.guidance.face(to_center + (math.pi / 2 if req.radius > 0 else -math.pi / 2))
+            g.face(to_center + (math.pi / 2 if req.radius > 0 else -math.pi / 2))
         else:   # initial heading (uncontrolled and RC-controlled have no yaw input here: hold it too)
-            fc.guidance.face(self.initial_heading)
+            g.face(self.initial_heading)
         return True

@@ -13,12 +13,9 @@ default) after the last override that set it.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
 
-from vfc.types import Mode, Severity, Sticks
-
-if TYPE_CHECKING:
-    from vfc.flight_controller import FlightController
+from vfc.params import ParamRegistry
+from vfc.types import Mode, Sticks
 
 # ArduCopter's custom_mode numbers (ArduCopter/mode.h) of the modes vfc flies.
 ARDUCOPTER_MODE_NUMBERS: dict[Mode, int] = {
@@ -64,11 +61,10 @@ class RcInput:
             return None
         return self.pwm[number - 1]
 
-    def sticks(self, fc: FlightController, previous: Sticks, now: float) -> Sticks | None:
+    def sticks(self, p: ParamRegistry, previous: Sticks, now: float) -> Sticks | None:
         """The sticks of the channels RCMAP_ROLL/PITCH/THROTTLE/YAW name, scaled by their RCn_MIN, MAX, TRIM
         and REVERSED (ArduPilot's RC_Channel ranges); a channel not overridden keeps ``previous``; None
-        when none of the four is."""
-        p = fc.params
+        when none of the four is. ``p``: the parameters (RCMAP_*, RCn_*)."""
 
         def axis(name: str, default: float, centred: bool) -> tuple[float, bool]:
             ch = int(p[f"RCMAP_{name}"])
@@ -93,25 +89,22 @@ class RcInput:
             return None
         return Sticks(roll=roll, pitch=-pitch, throttle=throttle, yaw=yaw)   # pitch stick low = nose down
 
-    def update_mode_switch(self, fc: FlightController, now: float) -> None:
-        """Read the FLTMODE_CH switch once (navigation rate) and set the mode when its position changed."""
-        ch = int(fc.params["FLTMODE_CH"])
+    def update_mode_switch(self, p: ParamRegistry, now: float) -> tuple[int, int] | None:
+        """Read the FLTMODE_CH switch once (navigation rate): when its position changed, the FLTMODEn slot
+        (1..6) it selects and the ArduCopter mode number that slot holds (the controller sets the mode);
+        None otherwise."""
+        ch = int(p["FLTMODE_CH"])
         pwm = self.channel(ch, now) if ch > 0 else None
         position = switch_position(pwm) if pwm is not None else None
         if position is None:
-            return
+            return None
         if position == self._switch_current:
             self._switch_pending = position
-            return
+            return None
         if position != self._switch_pending:
             self._switch_pending, self._switch_edge = position, now
-            return
+            return None
         if now - self._switch_edge < SWITCH_DEBOUNCE:
-            return
+            return None
         self._switch_current = position
-        number = int(fc.params[f"FLTMODE{position + 1}"])
-        mode = MODE_FROM_NUMBER.get(number)
-        if mode is None:
-            fc.emit(Severity.WARNING, f"Mode switch: mode {number} (FLTMODE{position + 1}) is not flown", "mode")
-            return
-        fc.set_mode(mode, "RC mode switch")
+        return position + 1, int(p[f"FLTMODE{position + 1}"])

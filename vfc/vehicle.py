@@ -184,7 +184,7 @@ class Vehicle:
         if not any(800 <= pwm <= 2200 for pwm in pwms):
             return CommandResult(Result.DENIED, "no channel overridden")
         fc.rc.override(pwms, fc.time)
-        sticks = fc.rc.sticks(fc, fc.pilot or Sticks(throttle=0.0), fc.time)
+        sticks = fc.rc.sticks(fc.params, fc.pilot or Sticks(throttle=0.0), fc.time)
         if sticks is not None:
             fc.set_sticks(sticks)
         return ACCEPTED

@@ -12,6 +12,7 @@ import math
 
 import pytest
 
+from vfc.modes import RtlPhase
 from vfc.types import Mode
 
 RTL_ALT = 15.0
@@ -66,7 +67,7 @@ def test_rtl_climbs_to_rtl_alt_before_returning(rtl_low):
 
 def test_rtl_above_rtl_alt_returns_at_its_altitude(rtl_high):
     """From 20 m: the return leg stays within 0.5 m of 20 m (no climb, no descent before the landing)."""
-    alts = [p[2] for _, p, phase in rtl_high["track"] if phase in ("climb", "return")]
+    alts = [p[2] for _, p, phase in rtl_high["track"] if phase in (RtlPhase.CLIMB, RtlPhase.RETURN)]
     assert alts and max(alts) < 20.5 and min(alts) > 19.5, f"return altitudes {min(alts):.2f}-{max(alts):.2f} m"
 
 
@@ -75,7 +76,7 @@ def test_rtl_hovers_lands_at_home_and_disarms(which, request):
     """Over home: hovers RTL_LOIT_TIME (2 s) within 0.2 s before descending, lands with the estimate within
     1 m of home, touchdown under 1 m/s, disarmed ('Landed', 'Disarming motors (landed)'), still in RTL."""
     r = request.getfixturevalue(which)
-    loiter = [t for t, _, phase in r["track"] if phase == "loiter"]
+    loiter = [t for t, _, phase in r["track"] if phase is RtlPhase.LOITER]
     assert loiter and max(loiter) - min(loiter) == pytest.approx(LOITER, abs=0.2), \
         f"hovered {max(loiter) - min(loiter):.2f} s over home"
     assert math.hypot(*r["est"][:2]) < 1.0, f"landed {math.hypot(*r['est'][:2]):.2f} m from home (estimate)"

@@ -69,7 +69,7 @@ KNOWN: set[str] = {
     "mavlink_bridge.px4: .sim",
     "mavlink_bridge.telemetry: .fc",
     "mavlink_bridge.telemetry: .sim",
-    "typed cycle: vfc.failsafe <-> vfc.flight_controller <-> vfc.modes <-> vfc.orbit <-> vfc.rc_input",
+    "typed cycle: vfc.failsafe <-> vfc.flight_controller",
     "typed cycle: vfc.sitl <-> vfc.sitl.simulation <-> vfc.vehicle",
     "vfc.vehicle -> vfc.sitl",
 }

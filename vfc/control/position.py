@@ -127,6 +127,18 @@ class PositionController:
         """Clear the horizontal integrators (on the ground, where the vehicle cannot move)."""
         self._integral[0] = self._integral[1] = 0.0
 
+    def vertical_accel(self, ref: Reference, z: float, vz: float, dt: float, *, integrate: bool = True) -> float:
+        """Vertical acceleration [m/s^2] to follow ``ref`` from the estimated height ``z`` [m] and climb rate
+        ``vz`` [m/s]: the z row of eq. (29) without drag and acceleration error (the altitude hold of eq.
+        (23) under pilot-flown lean angles), with the same integrator the full law uses, limited to
+        ``max_accel_z_down`` downward."""
+        g = self.gains.z
+        e = ref.pos[2] - z
+        if integrate:
+            self._integral[2] = max(-g.i_limit, min(g.i_limit, self._integral[2] + g.ki * e * dt))
+        d_z = ref.acc[2] + g.kp * e + g.kd * (ref.vel[2] - vz) + self._integral[2]
+        return max(d_z, -self.limits.max_accel_z_down)
+
     def update(self, ref: Reference, pos: tuple[float, float, float], vel: tuple[float, float, float],
                acc: tuple[float, float, float], dt: float, *, integrate: bool = True
                ) -> tuple[float, float, float]:
