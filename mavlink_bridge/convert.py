@@ -10,14 +10,7 @@ from __future__ import annotations
 
 import math
 
-from sim.rotation import quat_from_euler
-
-TWO_PI = 2.0 * math.pi
-
-
-def wrap_pi(a: float) -> float:
-    """Angle wrapped to [-pi, pi)."""
-    return (a + math.pi) % TWO_PI - math.pi
+from sim.rotation import quat_from_euler, wrap_pi
 
 
 # --- vectors -------------------------------------------------------------------------------------------

@@ -15,10 +15,10 @@ Positions are ENU metres from the local origin (the home at boot); ``home_local`
 from __future__ import annotations
 
 import math
-from collections import deque
 from collections.abc import Callable
 
 from sim.geodesy import Home, LocalTangentPlane
+from sim.rotation import wrap_pi
 from vfc import failsafe
 from vfc.config import ControlConfig
 from vfc.control import fastpath
@@ -46,7 +46,6 @@ from vfc.types import (
     Sticks,
 )
 
-EVENT_BACKLOG = 1000          # events kept for drain_events (listeners see every one as it happens)
 # ARMING_CHECK bits (libraries/AP_Arming/AP_Arming.h, ArmingChecks) of the checks vfc has.
 ARMING_CHECK_ALL, ARMING_CHECK_BARO, ARMING_CHECK_GPS, ARMING_CHECK_INS, ARMING_CHECK_BATTERY = 1, 2, 8, 16, 256
 LAND_DETECT_TIME = 1.0        # s the landed condition must hold (ArduCopter LAND_DETECTOR_TRIGGER_SEC)
@@ -64,19 +63,18 @@ class FlightController:
         model: what the controller assumes about the airframe.
         params: the parameter registry (built from ``vfc.param_specs.ALL`` plus others).
         home: the boot home (the local origin): latitude, longitude [deg], altitude AMSL [m].
-        attitude_rate: attitude loop rate [Hz].
-        navigation_rate: navigation loop rate [Hz].
+        navigation_rate: navigation loop rate [Hz] (the attitude loop takes no fixed step: it runs on each
+            estimate it is given).
     """
 
     def __init__(self, model: VehicleModel, params: ParamRegistry, home: Home,
-                 attitude_rate: float = 400.0, navigation_rate: float = 50.0) -> None:
+                 navigation_rate: float = 50.0) -> None:
         self.model = model
         self.params = params
         self.origin = home
         self.ltp = LocalTangentPlane(home)
         self.home_geo = (home.lat_deg, home.lon_deg, home.alt_m)
         self.home_local = (0.0, 0.0, 0.0)
-        self.attitude_dt = 1.0 / attitude_rate
         self.navigation_dt = 1.0 / navigation_rate
         self.cfg = ControlConfig.from_params(params, model)
         self.allocator = Allocator(model)
@@ -98,11 +96,9 @@ class FlightController:
         # needs a takeoff first.
         self.takeoff_on_setpoint = False
         self.pilot: Sticks | None = None
-        self.pilot_time = -math.inf
         self.rc = RcInput()   # RC_CHANNELS_OVERRIDE channels and the FLTMODE_CH mode switch
         self.target = AttitudeTarget(0.0, 0.0, 0.0, 0.0, 0.0)
         self.rotor_commands = (0.0, 0.0, 0.0, 0.0)
-        self.events: deque[Event] = deque(maxlen=EVENT_BACKLOG)   # the latest, for drain_events
         self.listeners: list[Callable[[Event], None]] = []
         self.mission = Mission(items=(), home=None)
         self.mission_runner = MissionRunner(self)
@@ -125,7 +121,6 @@ class FlightController:
         self._crash_timer = 0.0
         self._yaw_manual = 0.0
         self._hover_thrust = model.hover_thrust
-        self.last_mode_change_reason = ""
         self.params.on_change(self._on_param_change)
         # A value outside a parameter's documented range (ArduPilot's PARAM_SET takes one) must still give a
         # configuration the controller can fly with: refused otherwise.
@@ -135,15 +130,8 @@ class FlightController:
     def emit(self, severity: Severity, text: str, kind: str = "info", index: int = -1) -> None:
         """Record an event (a STATUSTEXT on the wire, a ``/events`` entry in the log)."""
         ev = Event(self.time, severity, text, kind, index)
-        self.events.append(ev)
         for fn in self.listeners:
             fn(ev)
-
-    def drain_events(self) -> list[Event]:
-        """Return and forget the events since the last call."""
-        out = list(self.events)
-        self.events.clear()
-        return out
 
     def _on_param_change(self, name: str, old: float, new: float) -> None:
         self.emit(Severity.INFO, f"Param {name} set to {new:g}", "param")
@@ -180,7 +168,6 @@ class FlightController:
             self.landed_state = LandedState.IN_AIR
         previous = self.mode
         self.mode, self.handler = mode, new
-        self.last_mode_change_reason = reason
         new.enter(previous)
         why = f" ({reason})" if reason else ""
         self.emit(Severity.INFO, f"Mode {mode.value}{why}", "mode")
@@ -319,7 +306,6 @@ class FlightController:
     def set_sticks(self, sticks: Sticks) -> None:
         """Pilot stick input (MANUAL_CONTROL, RC override)."""
         self.pilot = sticks
-        self.pilot_time = self.time
 
     def gcs_heartbeat(self) -> None:
         """A ground-station heartbeat arrived now (the bridge calls this; see ``FS_GCS_TIMEOUT``)."""
@@ -399,7 +385,7 @@ class FlightController:
                      climb_rate: float | None, dt: float) -> None:
         """Fly given lean angles and yaw rate, with either a thrust [N] or a held climb rate [m/s] (eq. (23))."""
         est = self.est
-        self._yaw_manual = _wrap(self._yaw_manual + yaw_rate * dt)
+        self._yaw_manual = wrap_pi(self._yaw_manual + yaw_rate * dt)
         lim = self.cfg.limits
         tilt = lim.max_tilt
         roll = max(-tilt, min(tilt, roll))
@@ -484,7 +470,7 @@ class FlightController:
             self._crash_timer = 0.0
             return False
         t, e = self.target, self.est.euler
-        err = max(abs(_wrap(t.roll - e[0])), abs(_wrap(t.pitch - e[1])))
+        err = max(abs(wrap_pi(t.roll - e[0])), abs(wrap_pi(t.pitch - e[1])))
         upside_down = math.cos(e[0]) * math.cos(e[1]) < 0.0
         vx, vy, vz = self.est.vel
         stuck = (t.thrust >= CRASH_THRUST_FRACTION * self.cfg.limits.thrust_max
@@ -515,7 +501,3 @@ class FlightController:
         """Latitude, longitude [deg] and altitude AMSL [m] of an ENU position."""
         lat, lon, _ = self.ltp.geodetic_from_enu(pos[0], pos[1], 0.0)
         return (lat, lon, self.origin.alt_m + pos[2])
-
-
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi

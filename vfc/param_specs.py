@@ -16,6 +16,7 @@ ArduCopter's firmware default would mean "not set up".
 
 from __future__ import annotations
 
+from vfc.control.attitude import DEFAULT_GAINS
 from vfc.params import ParamSpec, ParamType
 
 INT = ParamType.INT
@@ -35,10 +36,10 @@ def _spec(name, default, lo, hi, units, doc, type_=ParamType.FLOAT, per_airframe
 CONTROL = (
     _spec("VFC_GAINS", 0, 0, 2, "", "Gain set: 0 = vfc defaults (the VFC_ATT_/VFC_POS_ parameters), "
           "1 = Luukkonen Table 2, 2 = Luukkonen Table 3", INT),
-    _spec("VFC_ATT_RP_P", 144.0, 0.0, 2000.0, "1/s/s", "Roll and pitch angle P gain (eq. (23))"),
-    _spec("VFC_ATT_RP_D", 19.0, 0.0, 200.0, "1/s", "Roll and pitch angle D gain (eq. (23))"),
-    _spec("VFC_ATT_Y_P", 16.0, 0.0, 500.0, "1/s/s", "Yaw angle P gain (eq. (23))"),
-    _spec("VFC_ATT_Y_D", 6.4, 0.0, 100.0, "1/s", "Yaw angle D gain (eq. (23))"),
+    _spec("VFC_ATT_RP_P", DEFAULT_GAINS.kp[0], 0.0, 2000.0, "1/s/s", "Roll and pitch angle P gain (eq. (23))"),
+    _spec("VFC_ATT_RP_D", DEFAULT_GAINS.kd[0], 0.0, 200.0, "1/s", "Roll and pitch angle D gain (eq. (23))"),
+    _spec("VFC_ATT_Y_P", DEFAULT_GAINS.kp[2], 0.0, 500.0, "1/s/s", "Yaw angle P gain (eq. (23))"),
+    _spec("VFC_ATT_Y_D", DEFAULT_GAINS.kd[2], 0.0, 100.0, "1/s", "Yaw angle D gain (eq. (23))"),
     _spec("VFC_POS_XY_P", 1.6, 0.0, 50.0, "1/s/s", "Horizontal position P gain (eq. (29))"),
     _spec("VFC_POS_XY_D", 2.2, 0.0, 50.0, "1/s", "Horizontal velocity gain (eq. (29))"),
     _spec("VFC_POS_XY_DD", 0.0, 0.0, 5.0, "", "Horizontal acceleration-error gain (eq. (29))"),

@@ -27,8 +27,9 @@ class AttitudeGains:
 # Luukkonen Table 2 (stabilisation) and Table 3 (trajectory control, the angle rows).
 LUUKKONEN_TABLE2 = AttitudeGains(kp=(6.0, 6.0, 6.0), kd=(1.75, 1.75, 1.75))
 LUUKKONEN_TABLE3 = AttitudeGains(kp=(3.0, 3.0, 3.0), kd=(0.75, 0.75, 0.75))
-# The defaults fly real missions: roll/pitch natural frequency 12 rad/s with damping 0.8 (fast enough to
-# follow the position loop, slow enough for a 30-50 ms motor lag), yaw 4 rad/s (rotor drag torque is weak).
+# The defaults (of the VFC_ATT_* parameters) fly real missions: roll/pitch natural frequency 12 rad/s with
+# damping 0.8 (fast enough to follow the position loop, slow enough for a 30-50 ms motor lag), yaw 4 rad/s
+# (rotor drag torque is weak).
 DEFAULT_GAINS = AttitudeGains(kp=(144.0, 144.0, 16.0), kd=(19.0, 19.0, 6.4))
 
 

@@ -128,8 +128,7 @@ class Simulation:
         self.estimator = Estimator(config.home)
         self.truth_estimator = TruthEstimator(self.quad)
         model = VehicleModel.from_airframe(self.airframe, env.gravity)
-        self.fc = FlightController(model, self.params, config.home, config.attitude_rate,
-                                   config.navigation_rate)
+        self.fc = FlightController(model, self.params, config.home, config.navigation_rate)
         b = self.battery
         self.fc.set_battery(b.voltage, b.current, b.consumed_mah, b.state_of_charge)
         self.vehicle = Vehicle(self)
