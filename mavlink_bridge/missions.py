@@ -135,6 +135,7 @@ class VehicleMissionStore:
             self.bridge.vehicle.fc.fence = None
         elif mission_type == mav.MAV_MISSION_TYPE_RALLY:
             self.rally_items = []
+            self.bridge.vehicle.set_rally_points(RallyPoints())
         else:
             self.bridge.vehicle.fc.set_mission(Mission(items=()))
         return mav.MAV_MISSION_ACCEPTED, ""
@@ -193,6 +194,8 @@ class VehicleMissionStore:
             if not (-90 <= lat <= 90 and -180 <= lon <= 180) or not math.isfinite(w.z):
                 return mav.MAV_MISSION_INVALID, f"item {w.seq}: invalid rally point"
             points.append((lat, lon, w.z))
+        result = self.bridge.vehicle.set_rally_points(RallyPoints(tuple(points)))
+        if not result.ok:
+            return mav.MAV_MISSION_DENIED, result.reason
         self.rally_items = list(items)
-        self.rally = RallyPoints(tuple(points))
         return mav.MAV_MISSION_ACCEPTED, ""

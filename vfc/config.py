@@ -36,6 +36,8 @@ class ControlConfig:
     rtl_alt_final: float
     rtl_speed: float
     rtl_loiter_time: float
+    rally_limit: float
+    rally_include_home: bool
     land_speed: float
     land_speed_high: float
     land_alt_low: float
@@ -95,6 +97,8 @@ class ControlConfig:
             rtl_alt_final=p["RTL_ALT_FINAL"] / 100.0,
             rtl_speed=(p["RTL_SPEED"] / 100.0) or wp_speed,
             rtl_loiter_time=p["RTL_LOIT_TIME"] / 1000.0,
+            rally_limit=p["RALLY_LIMIT_KM"] * 1000.0,
+            rally_include_home=bool(p["RALLY_INCL_HOME"]),
             land_speed=p["LAND_SPEED"] / 100.0,
             land_speed_high=(p["LAND_SPEED_HIGH"] / 100.0) or down,
             land_alt_low=p["LAND_ALT_LOW"] / 100.0,

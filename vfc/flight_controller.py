@@ -27,7 +27,7 @@ from vfc.control.attitude import attitude_torques, euler_rates
 from vfc.control.model import VehicleModel
 from vfc.control.position import PositionController, altitude_thrust
 from vfc.guidance import Guidance
-from vfc.mission.items import Fence, Mission
+from vfc.mission.items import Fence, Mission, RallyPoints
 from vfc.mission.runner import MissionRunner
 from vfc.modes import MODE_TABLE
 from vfc.params import ParamRegistry
@@ -104,6 +104,7 @@ class FlightController:
         self.mission_runner = MissionRunner(self)
         self.failsafes: set[str] = set()
         self.fence: Fence | None = None     # inclusion/exclusion zones (FENCE_TYPE bit 4)
+        self.rally = RallyPoints()          # where RTL may return to instead of home (RALLY_*)
         self.battery_monitor = failsafe.BatteryMonitor()
         self.battery = (0.0, 0.0, 0.0, 1.0)  # voltage [V], current [A], consumed [mAh], remaining [0, 1]
         self.gps_fix = True

@@ -75,6 +75,9 @@ NAVIGATION = (
     _spec("RTL_ALT_FINAL", 0, 0, 1000, "cm", "Altitude RTL ends at over home (0 = land)", I16),
     _spec("RTL_SPEED", 0, 0, 2000, "cm/s", "Horizontal speed of the return (0 = WPNAV_SPEED)", I16),
     _spec("RTL_LOIT_TIME", 5000, 0, 60000, "ms", "Time RTL hovers over home before descending", I32),
+    # libraries/AP_Rally/AP_Rally.cpp, ArduCopter's defaults (RTL's choice: vfc.mission.rally).
+    _spec("RALLY_LIMIT_KM", 0.3, 0.0, 1000.0, "km", "Farthest rally point RTL uses: beyond it, home (0 = any)"),
+    _spec("RALLY_INCL_HOME", 1, 0, 1, "", "Home counts as a rally point (RTL goes to the nearer)", I8),
     _spec("LAND_SPEED", 50, 30, 200, "cm/s", "Descent speed of the final stage of a landing", I16),
     _spec("LAND_SPEED_HIGH", 0, 0, 500, "cm/s", "Descent speed above LAND_ALT_LOW (0 = WPNAV_SPEED_DN)", I16),
     _spec("LAND_ALT_LOW", 1000, 100, 10000, "cm", "Altitude below which a landing slows to LAND_SPEED", I16),

@@ -12,7 +12,7 @@ from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 from vfc import modes
-from vfc.mission.items import Mission
+from vfc.mission.items import Mission, RallyPoints
 from vfc.mission.validate import MissionLimits, MissionRejected, validate_mission
 from vfc.orbit import OrbitRequest, clamp_request
 from vfc.types import ACCEPTED, CommandResult, Mode, Result, Sticks, VehicleStatus
@@ -233,6 +233,19 @@ class Vehicle:
         except MissionRejected as err:
             return CommandResult(Result.DENIED, str(err))
         return self.fc.set_mission(mission)
+
+    def set_rally_points(self, rally: RallyPoints) -> CommandResult:
+        """Install the rally points RTL may return to instead of home (RALLY_LIMIT_KM, RALLY_INCL_HOME); none
+        clears them. Each (lat, lon [deg], alt above home [m]) must be within reach of home, as a GUIDED
+        target; otherwise all are refused and the previous ones kept."""
+        for k, (lat, lon, alt) in enumerate(rally.points):
+            if not _finite(lat, lon, alt) or not (-90 <= lat <= 90 and -180 <= lon <= 180):
+                return CommandResult(Result.DENIED, f"rally point {k}: invalid location {lat}, {lon}, {alt}")
+            why = self._out_of_reach(f"rally point {k}", self.fc.local_from_global(lat, lon, alt))
+            if why is not None:
+                return CommandResult(Result.DENIED, why)
+        self.fc.rally = rally
+        return ACCEPTED
 
     def start_mission(self, first: int = 0) -> CommandResult:
         """Start the mission at item ``first`` in AUTO (MISSION_START)."""

@@ -14,7 +14,7 @@ from vfc.config import ControlConfig
 from vfc.control.model import VehicleModel
 from vfc.control.position import PositionController
 from vfc.guidance import Guidance
-from vfc.mission.items import Mission
+from vfc.mission.items import Mission, RallyPoints
 from vfc.params import ParamRegistry
 from vfc.types import CommandResult, LandedState, Mode, NavEstimate, Severity, Sticks
 
@@ -117,6 +117,10 @@ class Controller(Protocol):
     @property
     def mission(self) -> Mission:
         """The installed mission."""
+
+    @property
+    def rally(self) -> RallyPoints:
+        """The rally points RTL may return to."""
 
     @property
     def mission_runner(self) -> AutoMission:

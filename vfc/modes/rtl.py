@@ -1,4 +1,4 @@
-"""RTL (ArduCopter/mode_rtl.cpp): climb, return home, hover, land or hold at
+"""RTL (ArduCopter/mode_rtl.cpp): climb, return to the nearest rally point or home, hover, land or hold at
 RTL_ALT_FINAL. ``ReturnToLaunch`` is the behaviour (the RTL mode and the mission's NAV_RETURN_TO_LAUNCH fly
 it), ``Rtl`` the mode."""
 
@@ -7,6 +7,7 @@ from __future__ import annotations
 import enum
 import math
 
+from vfc.mission.rally import nearest_rally_point
 from vfc.modes.base import ModeHandler
 from vfc.modes.context import Controller
 from vfc.modes.lander import Lander
@@ -26,7 +27,8 @@ class RtlPhase(enum.Enum):
 
 
 class ReturnToLaunch:
-    """RTL: climb to RTL_ALT (or stay higher; never above an enabled altitude fence), fly home, hover
+    """RTL: climb to RTL_ALT (or stay higher; never above an enabled altitude fence), fly to the nearest
+    rally point or home (``vfc.mission.rally``; at least at the rally point's altitude), hover
     RTL_LOIT_TIME, then land or descend to RTL_ALT_FINAL (ArduCopter's RTL)."""
 
     def __init__(self, fc: Controller) -> None:
@@ -35,6 +37,7 @@ class ReturnToLaunch:
         self.lander = Lander(fc)
         self._timer = 0.0
         self._alt = 0.0
+        self.rally_point: tuple[float, float, float] | None = None   # where it returns (ENU, m); None: home
 
     def start(self) -> None:
         """Begin the return from where the vehicle is."""
@@ -47,6 +50,11 @@ class ReturnToLaunch:
         cur = fc.alt_above_home()
         alt = max(cur, cfg.rtl_alt) if cfg.rtl_alt > 0 else cur
         hz = fc.home_local[2]
+        points = [fc.local_from_global(lat, lon, alt_rel) for lat, lon, alt_rel in fc.rally.points]
+        self.rally_point = nearest_rally_point(fc.est.pos, fc.home_local, points, cfg.rally_limit,
+                                               cfg.rally_include_home)
+        if self.rally_point is not None:
+            alt = max(alt, self.rally_point[2] - hz)   # as ArduCopter: not below the rally point's altitude
         p = fc.params
         if int(p["FENCE_ENABLE"]) and int(p["FENCE_TYPE"]) & 1:
             # As ArduCopter: never climb above the altitude fence (less its margin) to return; never descend.
@@ -61,6 +69,8 @@ class ReturnToLaunch:
         fc, cfg = self.fc, self.fc.cfg
         g = fc.guidance
         tx, ty, hz = fc.home_local
+        if self.rally_point is not None:
+            tx, ty = self.rally_point[0], self.rally_point[1]
         if self.phase is RtlPhase.CLIMB and g.leg_done:
             leg = g.goto((tx, ty, hz + self._alt), cfg.speed_limits(cfg.rtl_speed))
             if cfg.wp_yaw_behavior == 1 and leg.length > 2.0:
