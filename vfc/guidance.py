@@ -69,9 +69,14 @@ class Guidance:
         """New speed limits (parameter change or DO_CHANGE_SPEED); a leg in flight adopts them."""
         self.limits = limits
         self.yaw_slew = yaw_slew
-        self.shaper.accel, self.shaper.jerk = limits.accel, limits.jerk
+        self.set_shaping(limits.accel, limits.jerk)
         if self.leg is not None:
             self.leg.set_limits(limits)
+
+    def set_shaping(self, accel: float, jerk: float) -> None:
+        """Acceleration [m/s^2] and jerk [m/s^3] limits of the velocity shaper (hold, velocity, descend) until
+        the next ``set_limits`` (BRAKE stops at twice the waypoint limits)."""
+        self.shaper.accel, self.shaper.jerk = accel, jerk
 
     def reset_to(self, pos: tuple[float, float, float], vel: tuple[float, float, float], yaw: float) -> None:
         """Put the reference on the vehicle (bumpless start of a mode, or on the ground)."""

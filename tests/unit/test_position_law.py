@@ -231,3 +231,20 @@ def test_integrator_removes_a_mass_error():
     assert err[2] == pytest.approx(G * (1 / 0.9 - 1) / AXIS.kp, rel=1e-3)
     err = _hold_position(PositionGains(AXIS_I, AXIS_I, AXIS_I), mass_scale=0.9)
     assert np.abs(err).max() < 1e-4, f"error {err} m"
+
+
+def test_vertical_accel_is_the_z_row_with_its_integrator():
+    """``vertical_accel`` (the altitude hold under pilot lean angles): d_z = a_ff + K_P e + K_D (v_d - v) + I,
+    the integrator advancing by K_I e dt only with ``integrate``, held within i_limit (the full law's own
+    integrator: ``integral`` reports it), and no more than max_accel_z_down downward."""
+    z = AxisGains(kp=4.0, kd=4.0, ki=1.0, i_limit=0.5)
+    pc = PositionController(PositionGains(x=z, y=z, z=z), LIMITS, MASS, G, DRAG)
+    ref = Reference(pos=[0.0, 0.0, 10.0], vel=[0.0, 0.0, 0.5], acc=[0.0, 0.0, 0.2])
+    assert pc.vertical_accel(ref, 9.0, 0.0, 0.02, integrate=False) == pytest.approx(0.2 + 4.0 + 2.0)
+    assert pc.integral == (0.0, 0.0, 0.0)
+    assert pc.vertical_accel(ref, 9.0, 0.0, 0.02) == pytest.approx(0.2 + 4.0 + 2.0 + 0.02)
+    assert pc.integral[2] == pytest.approx(0.02)
+    for _ in range(100):
+        pc.vertical_accel(ref, 9.0, 0.0, 0.02)
+    assert pc.integral[2] == pytest.approx(0.5)
+    assert pc.vertical_accel(ref, 30.0, 5.0, 0.02, integrate=False) == -LIMITS.max_accel_z_down

@@ -15,9 +15,9 @@ class Brake(ModeHandler):
     def enter(self, previous: Mode) -> None:
         fc = self.fc
         fc.hold_position_here()
-        fc.guidance.shaper.accel = 2.0 * fc.cfg.wp_limits.accel
-        fc.guidance.shaper.jerk = 2.0 * fc.cfg.wp_limits.jerk
+        lim = fc.cfg.wp_limits
+        fc.guidance.set_shaping(2.0 * lim.accel, 2.0 * lim.jerk)
 
     def exit(self) -> None:
         lim = self.fc.cfg.wp_limits
-        self.fc.guidance.shaper.accel, self.fc.guidance.shaper.jerk = lim.accel, lim.jerk
+        self.fc.guidance.set_shaping(lim.accel, lim.jerk)
