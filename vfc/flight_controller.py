@@ -16,7 +16,6 @@ Positions are ENU metres from the local origin (the home at boot); ``home_local`
 from __future__ import annotations
 
 import math
-from collections import deque
 from collections.abc import Callable
 
 from sim.geodesy import Home, LocalTangentPlane
@@ -29,10 +28,12 @@ from vfc.control.model import VehicleModel
 from vfc.control.position import PositionController, altitude_thrust
 from vfc.failsafe import FailsafeSettings, link_policy_for, policy_for, react
 from vfc.guidance import Guidance
-from vfc.mission.items import Fence, Mission
+from vfc.mission.items import Fence, Mission, RallyPoints
+from vfc.mission.runner import MissionRunner
+from vfc.modes import MODE_TABLE
 from vfc.params import ParamRegistry
 from vfc.px4_policy import Px4Policy
-from vfc.rc_input import RcInput
+from vfc.rc_input import MODE_FROM_NUMBER, RcInput
 from vfc.types import (
     ACCEPTED,
     ARMABLE_MODES,
@@ -48,7 +49,6 @@ from vfc.types import (
     Sticks,
 )
 
-EVENT_BACKLOG = 1000          # events kept for drain_events (listeners see every one as it happens)
 # ARMING_CHECK bits (libraries/AP_Arming/AP_Arming.h, ArmingChecks) of the checks vfc has.
 ARMING_CHECK_ALL, ARMING_CHECK_BARO, ARMING_CHECK_GPS, ARMING_CHECK_INS, ARMING_CHECK_BATTERY = 1, 2, 8, 16, 256
 LAND_DETECT_TIME = 1.0        # s the landed condition must hold (ArduCopter LAND_DETECTOR_TRIGGER_SEC)
@@ -66,16 +66,13 @@ class FlightController:
         model: what the controller assumes about the airframe.
         params: the parameter registry (built from ``vfc.param_specs.ALL`` plus others).
         home: the boot home (the local origin): latitude, longitude [deg], altitude AMSL [m].
-        attitude_rate: attitude loop rate [Hz].
-        navigation_rate: navigation loop rate [Hz].
+        navigation_rate: navigation loop rate [Hz] (the attitude loop takes no fixed step: it runs on each
+            estimate it is given).
         flavour: whose failsafes (``vfc.failsafe.TABLES``) and habits the vehicle has.
     """
 
     def __init__(self, model: VehicleModel, params: ParamRegistry, home: Home,
-                 attitude_rate: float = 400.0, navigation_rate: float = 50.0,
-                 flavour: Flavour = Flavour.ARDUPILOT) -> None:
-        from vfc import modes  # the mode table refers back to this class
-
+                 navigation_rate: float = 50.0, flavour: Flavour = Flavour.ARDUPILOT) -> None:
         self.model = model
         self.params = params
         self.flavour = Flavour(flavour)
@@ -83,7 +80,6 @@ class FlightController:
         self.ltp = LocalTangentPlane(home)
         self.home_geo = (home.lat_deg, home.lon_deg, home.alt_m)
         self.home_local = (0.0, 0.0, 0.0)
-        self.attitude_dt = 1.0 / attitude_rate
         self.navigation_dt = 1.0 / navigation_rate
         self.cfg = ControlConfig.from_params(params, model)
         self.allocator = Allocator(model)
@@ -105,18 +101,17 @@ class FlightController:
         # needs a takeoff first.
         self.takeoff_on_setpoint = self.flavour is Flavour.PX4
         self.pilot: Sticks | None = None
-        self.pilot_time = -math.inf
         self.rc = RcInput()   # RC_CHANNELS_OVERRIDE channels and the FLTMODE_CH mode switch
         self.target = AttitudeTarget(0.0, 0.0, 0.0, 0.0, 0.0)
         self.rotor_commands = (0.0, 0.0, 0.0, 0.0)
-        self.events: deque[Event] = deque(maxlen=EVENT_BACKLOG)   # the latest, for drain_events
         self.listeners: list[Callable[[Event], None]] = []
         self.mission = Mission(items=(), home=None)
-        self.mission_runner = modes.MissionRunner(self)
+        self.mission_runner = MissionRunner(self)
         # PX4 takes off first when a mission started on the ground has no takeoff item.
         self.mission_runner.takeoff_if_missing = self.flavour is Flavour.PX4
         self.failsafes: set[str] = set()
         self.fence: Fence | None = None     # inclusion/exclusion zones (FENCE_TYPE bit 4)
+        self.rally = RallyPoints()          # where RTL may return to instead of home (RALLY_*)
         self.failsafe_policy = policy_for(self.flavour)
         self.link_policy = link_policy_for(self.flavour)   # PX4's setpoint and pilot loss (navigation rate)
         self.habits = Px4Policy() if self.flavour is Flavour.PX4 else None   # PX4's boot, mission habits
@@ -130,7 +125,7 @@ class FlightController:
         self.gcs_link_external = False
         self.gcs_link_lost = False
         self.crashed = False
-        self._mode_table = modes.MODE_TABLE
+        self._mode_table = MODE_TABLE
         self.mode = Mode.STABILIZE
         self.handler = self._mode_table[Mode.STABILIZE](self)
         self._landed_timer = 0.0
@@ -138,7 +133,6 @@ class FlightController:
         self._crash_timer = 0.0
         self._yaw_manual = 0.0
         self._hover_thrust = model.hover_thrust
-        self.last_mode_change_reason = ""
         self.params.on_change(self._on_param_change)
         # A value outside a parameter's documented range (ArduPilot's PARAM_SET takes one) must still give a
         # configuration the controller can fly with: refused otherwise.
@@ -148,15 +142,8 @@ class FlightController:
     def emit(self, severity: Severity, text: str, kind: str = "info", index: int = -1) -> None:
         """Record an event (a STATUSTEXT on the wire, a ``/events`` entry in the log)."""
         ev = Event(self.time, severity, text, kind, index)
-        self.events.append(ev)
         for fn in self.listeners:
             fn(ev)
-
-    def drain_events(self) -> list[Event]:
-        """Return and forget the events since the last call."""
-        out = list(self.events)
-        self.events.clear()
-        return out
 
     def _on_param_change(self, name: str, old: float, new: float) -> None:
         self.emit(Severity.INFO, f"Param {name} set to {new:g}", "param")
@@ -193,11 +180,22 @@ class FlightController:
             self.landed_state = LandedState.IN_AIR
         previous = self.mode
         self.mode, self.handler = mode, new
-        self.last_mode_change_reason = reason
         new.enter(previous)
         why = f" ({reason})" if reason else ""
         self.emit(Severity.INFO, f"Mode {mode.value}{why}", "mode")
         return ACCEPTED
+
+    def _read_mode_switch(self, now: float) -> None:
+        """Set the mode the FLTMODE_CH switch selects when its position changed (``vfc.rc_input``)."""
+        moved = self.rc.update_mode_switch(self.params, now)
+        if moved is None:
+            return
+        slot, number = moved
+        mode = MODE_FROM_NUMBER.get(number)
+        if mode is None:
+            self.emit(Severity.WARNING, f"Mode switch: mode {number} (FLTMODE{slot}) is not flown", "mode")
+            return
+        self.set_mode(mode, "RC mode switch")
 
     # --- arming -----------------------------------------------------------------------------------------
     def prearm_failures(self) -> list[str]:
@@ -321,7 +319,6 @@ class FlightController:
     def set_sticks(self, sticks: Sticks) -> None:
         """Pilot stick input (MANUAL_CONTROL, RC override)."""
         self.pilot = sticks
-        self.pilot_time = self.time
 
     def gcs_heartbeat(self) -> None:
         """A ground-station heartbeat arrived now (the bridge calls this; see ``FS_GCS_TIMEOUT``)."""
@@ -368,7 +365,7 @@ class FlightController:
         """Navigation loop: mode guidance, position control, land detection, mission progress."""
         self.time = time
         self._refresh_config()
-        self.rc.update_mode_switch(self, time)
+        self._read_mode_switch(time)
         if self.armed and self.landed and not self.taking_off and not self.handler.wants_thrust():
             self._on_ground_idle()
         else:
@@ -411,16 +408,14 @@ class FlightController:
             ref = self.guidance.ref
             self.guidance.shaper.update(ref, (est.vel[0], est.vel[1], climb_rate or 0.0), dt, est.pos)
             ref.pos[0], ref.pos[1] = est.pos[0], est.pos[1]
-            g = self.cfg.position_gains.z
-            pc = self.position_control
-            e = ref.pos[2] - est.pos[2]
-            if not self.landed:
-                pc._integral[2] = max(-g.i_limit, min(g.i_limit, pc._integral[2] + g.ki * e * dt))
-            d_z = ref.acc[2] + g.kp * e + g.kd * (ref.vel[2] - est.vel[2]) + pc._integral[2]
-            d_z = max(d_z, -lim.max_accel_z_down)
+            d_z = self.position_control.vertical_accel(ref, est.pos[2], est.vel[2], dt, integrate=not self.landed)
             thrust = altitude_thrust(d_z, est.euler[0], est.euler[1], self.model.mass, self.model.gravity)
         thrust = max(lim.thrust_min, min(lim.thrust_max, thrust))
         self.target = AttitudeTarget(roll, pitch, self._yaw_manual, yaw_rate, thrust)
+
+    def hold_yaw(self, yaw: float) -> None:
+        """The heading [rad ENU] ``fly_attitude`` holds from now (its yaw rate turns it from there)."""
+        self._yaw_manual = yaw
 
     def hold_position_here(self) -> None:
         """Bumpless start of a position mode: the reference starts on the vehicle and stops smoothly."""

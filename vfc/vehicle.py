@@ -21,7 +21,7 @@ from vfc import modes
 from vfc.control import fastpath
 from vfc.failsafe.px4 import STREAM_PERIOD
 from vfc.flight_controller import FlightController
-from vfc.mission.items import Fence, Mission
+from vfc.mission.items import Fence, Mission, RallyPoints
 from vfc.mission.validate import MissionLimits, MissionRejected, validate_mission
 from vfc.orbit import OrbitRequest, clamp_request
 from vfc.params import ParamRegistry
@@ -452,7 +452,7 @@ class Vehicle:
         if not any(800 <= pwm <= 2200 for pwm in pwms):
             return CommandResult(Result.DENIED, "no channel overridden")
         fc.rc.override(pwms, fc.time)
-        sticks = fc.rc.sticks(fc, fc.pilot or Sticks(throttle=0.0), fc.time)
+        sticks = fc.rc.sticks(fc.params, fc.pilot or Sticks(throttle=0.0), fc.time)
         if sticks is not None:
             fc.set_sticks(sticks)
         return ACCEPTED
@@ -505,6 +505,20 @@ class Vehicle:
         except MissionRejected as err:
             return CommandResult(Result.DENIED, str(err))
         return self._fc.set_mission(mission)
+
+    @_changes
+    def set_rally_points(self, rally: RallyPoints) -> CommandResult:
+        """Install the rally points RTL may return to instead of home (RALLY_LIMIT_KM, RALLY_INCL_HOME); none
+        clears them. Each (lat, lon [deg], alt above home [m]) must be within reach of home, as a GUIDED
+        target; otherwise all are refused and the previous ones kept."""
+        for k, (lat, lon, alt) in enumerate(rally.points):
+            if not _finite(lat, lon, alt) or not (-90 <= lat <= 90 and -180 <= lon <= 180):
+                return CommandResult(Result.DENIED, f"rally point {k}: invalid location {lat}, {lon}, {alt}")
+            why = self._out_of_reach(f"rally point {k}", self._fc.local_from_global(lat, lon, alt))
+            if why is not None:
+                return CommandResult(Result.DENIED, why)
+        self._fc.rally = rally
+        return ACCEPTED
 
     @_changes
     def start_mission(self, first: int = 0) -> CommandResult:

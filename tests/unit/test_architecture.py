@@ -52,12 +52,6 @@ EXCLUSIVE = {"pymavlink": "bridge", "mcap": "logs"}
 # Attributes the bridge and the logs may not reach through: the controller and the simulation behind Vehicle.
 FORBIDDEN_ATTRIBUTES = {"fc", "sim"}
 
-# Violations of today's tree that issue 10's work removes. Each entry must still occur (a fixed one has to be
-# deleted here); anything not listed fails at once. Empty when the issue is done.
-KNOWN: set[str] = {
-    "typed cycle: vfc.flight_controller <-> vfc.modes <-> vfc.orbit <-> vfc.rc_input",
-}
-
 
 def _within(module: str, prefixes: tuple[str, ...]) -> bool:
     return any(module == p or module.startswith(p + ".") for p in prefixes)
@@ -241,24 +235,18 @@ def test_packages_exist():
     assert {"vfc.sitl", "vfc.app"} <= names, "the harness and the composition root are packages of their own"
 
 
-def test_known_violations_still_occur():
-    found = all_violations(ROOT)
-    fixed = KNOWN - found
-    assert not fixed, f"fixed: delete these from KNOWN: {sorted(fixed)}"
-
-
 def test_dependency_direction():
-    bad = direction_violations(ROOT) - KNOWN
+    bad = direction_violations(ROOT)
     assert not bad, "imports against the layers:\n" + "\n".join(sorted(bad))
 
 
 def test_bridge_and_logs_do_not_reach_into_the_controller():
-    bad = reach_violations(ROOT) - KNOWN
+    bad = reach_violations(ROOT)
     assert not bad, "reaches past Vehicle:\n" + "\n".join(sorted(bad))
 
 
 def test_no_import_cycles():
-    bad = (_cycle_names(import_cycles(ROOT)) | typed_onboard_cycles(ROOT)) - KNOWN
+    bad = (_cycle_names(import_cycles(ROOT)) | typed_onboard_cycles(ROOT))
     assert not bad, "import cycles:\n" + "\n".join(sorted(bad))
 
 

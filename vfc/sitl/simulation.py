@@ -133,8 +133,8 @@ class Simulation:
         self.estimator = Estimator(config.home)
         self.truth_estimator = TruthEstimator(self.quad)
         model = VehicleModel.from_airframe(self.airframe, env.gravity)
-        self.fc = FlightController(model, self.params, config.home, config.attitude_rate,
-                                   config.navigation_rate, Flavour(config.flavour))
+        self.fc = FlightController(model, self.params, config.home, config.navigation_rate,
+                                   Flavour(config.flavour))
         b = self.battery
         self.fc.set_battery(b.voltage, b.current, b.consumed_mah, b.state_of_charge)
         self.base_rate = config.physics_rate
