@@ -357,10 +357,10 @@ class FlightLogger:
 
     def record_mission(self, mission: Mission, t: float) -> None:
         """The mission as uploaded: a ``/mission`` message and a QGC WPL 110 attachment."""
-        items = [[it.command, it.frame, it.param1, it.param2, it.param3, it.param4, it.x, it.y, it.z,
-                  int(it.autocontinue)] for it in mission.items]
+        rows = [[it.command, it.frame, it.param1, it.param2, it.param3, it.param4, it.x, it.y, it.z,
+                 int(it.autocontinue)] for it in mission.items]
         # Strict JSON: a parameter the file left empty (QGC's null yaw, NaN inside) is null, never a bare NaN.
-        items = [[v if not isinstance(v, float) or math.isfinite(v) else None for v in row] for row in items]
+        items = [[v if not isinstance(v, float) or math.isfinite(v) else None for v in row] for row in rows]
         body = {"t": t, "items": items, "home": list(mission.home) if mission.home else []}
         self._write("/mission", t, json.dumps(body, allow_nan=False).encode())
         if self.error is None:

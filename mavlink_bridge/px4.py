@@ -58,7 +58,7 @@ from mavlink_bridge.px4_modes import (
     px4_custom_mode,
 )
 from vfc.mission.executor import CONDITION_COMMANDS, NAV_COMMANDS, MissionState
-from vfc.mission.items import Cmd
+from vfc.mission.items import Cmd, Mission
 from vfc.orbit import OrbitRequest, OrbitYaw
 from vfc.snapshot import VehicleSnapshot
 from vfc.types import CommandResult, Event, Mode, Result
@@ -108,7 +108,7 @@ class Px4Flavour(Flavour):
         self.reached = -1                            # the wire seq last reported reached
         self._reached_repeats = REACHED_REPEATS
         self.finished = False                        # the mission has ended (PX4's mission_result.finished)
-        self._mission = None                         # the mission the reports above are of
+        self._mission: Mission | None = None         # the mission the reports above are of
         self._next_slow_us = 0
         self._reported_mode: int | None = None
         self._current_seq: int | None = None

@@ -182,7 +182,8 @@ def _servo_output_raw(c: Context) -> mav.MAVLink_message:
     s = c.status
     wmax = s.figures.max_rotor_speed
     pwm = [int(1000 + 1000 * min(1.0, w / wmax)) if s.armed else 1000 for w in s.rotor_commands]
-    return mav.MAVLink_servo_output_raw_message(c.time_boot_ms * 1000, 0, *pwm, 0, 0, 0, 0)
+    p1, p2, p3, p4 = pwm
+    return mav.MAVLink_servo_output_raw_message(c.time_boot_ms * 1000, 0, p1, p2, p3, p4, 0, 0, 0, 0)
 
 
 def _rc_channels(c: Context) -> mav.MAVLink_message:
@@ -194,7 +195,7 @@ def _rc_channels(c: Context) -> mav.MAVLink_message:
         chans = [int(1500 + 500 * sticks.roll), int(1500 - 500 * sticks.pitch), int(1000 + 1000 * sticks.throttle),
                  int(1500 + 500 * sticks.yaw)] + [0] * 14
         count = 4
-    return mav.MAVLink_rc_channels_message(c.time_boot_ms, count, *chans, 255)
+    return mav.MAVLink_rc_channels_message(c.time_boot_ms, count, *chans, 255)  # type: ignore[call-arg]  # 18 channels unpacked
 
 
 def _nav_controller_output(c: Context) -> mav.MAVLink_message:

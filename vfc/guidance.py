@@ -163,6 +163,7 @@ class Guidance:
 
     def _update_circle(self, dt: float) -> None:
         c, r = self.circle, self.ref
+        assert c is not None, "a circle is flown only after start_circle"
         d_omega = max(-c.angular_accel * dt, min(c.angular_accel * dt, c.rate - c.omega))
         c.omega += d_omega
         step = c.omega * dt

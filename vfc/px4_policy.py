@@ -38,8 +38,11 @@ MISSION_UNAVAILABLE = "Switching to Mission is currently not available"
 class Runner(Protocol):
     """What the policy needs of the mission runner."""
 
-    executor: MissionExecutor
-    current: int
+    @property
+    def executor(self) -> MissionExecutor: ...
+
+    @property
+    def current(self) -> int: ...
 
     def start(self) -> None: ...
 
@@ -51,9 +54,12 @@ class Controller(Protocol):
     armed: bool
     est: NavEstimate
     mission: Mission
-    mission_runner: Runner
+
     home_geo: tuple[float, float, float]
     link: LinkState
+
+    @property
+    def mission_runner(self) -> Runner: ...
 
     def set_mode(self, mode: Mode, reason: str = "") -> CommandResult: ...
     def emit(self, severity: Severity, text: str, kind: str = "info", index: int = -1) -> None: ...

@@ -38,6 +38,11 @@ MAX_TARGET_DISTANCE = 100_000.0
 _F = TypeVar("_F", bound=Callable[..., Any])
 
 
+def _vec3(v: Sequence[float]) -> tuple[float, float, float]:
+    """A 3-vector as a tuple (the guidance reference keeps lists it updates in place)."""
+    return (v[0], v[1], v[2])
+
+
 def _finite(*values: float) -> bool:
     return all(math.isfinite(v) for v in values)
 
@@ -167,7 +172,7 @@ class Vehicle:
             mission_state=runner.executor.state, mission_paused=runner.paused, mission_target=target,
             wp_distance=math.dist(est.pos, target) if target is not None else 0.0,
             xtrack_error=cross_track_error(fc),
-            target_position=tuple(ref.pos), target_velocity=tuple(ref.vel), target_acceleration=tuple(ref.acc),
+            target_position=_vec3(ref.pos), target_velocity=_vec3(ref.vel), target_acceleration=_vec3(ref.acc),
             target_heading=ref.yaw, target_euler=(t.roll, t.pitch, t.yaw), target_yaw_rate=t.yaw_rate,
             target_thrust=t.thrust,
             rotor_commands=fc.rotor_commands, failsafes=tuple(sorted(fc.failsafes)), gps_fix=fc.gps_fix,
