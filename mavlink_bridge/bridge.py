@@ -237,13 +237,14 @@ class MavlinkBridge:
         return self.flavour.set_mode(custom)
 
     # --- receiving ---------------------------------------------------------------------------------------
-    def pump(self) -> None:
+    def pump(self, receive: bool = False) -> None:
         """One bridge round: receive and dispatch, protocol timers, telemetry, GCS link watch.
 
         The sockets are read at most once per RECEIVE_PERIOD of wall time (at 100x a controller tick takes
-        25 us of wall time; a message still waits at most a millisecond)."""
+        25 us of wall time; a message still waits at most a millisecond), or now with ``receive`` (the caller
+        saw a socket readable)."""
         now = self._now = self.clock()
-        if now - self._last_receive >= RECEIVE_PERIOD:
+        if receive or now - self._last_receive >= RECEIVE_PERIOD:
             self._last_receive = now
             for link in self.links:
                 for peer, data in link.receive(now):

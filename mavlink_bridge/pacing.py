@@ -33,6 +33,12 @@ class PacedStreams:
         self._streams: dict[Hashable, tuple[object, Iterator]] = {}
         self._buckets: dict[object, _Bucket] = {}
 
+    @property
+    def round_gap(self) -> float:
+        """The longest wall time [s] between two rounds that keeps every transfer at ``rate``: half the time an
+        empty bucket takes to fill (a paced loop that sleeps longer would cap them at ``burst`` per round)."""
+        return 0.5 * self.burst / self.rate
+
     def __len__(self) -> int:
         return len(self._streams)
 

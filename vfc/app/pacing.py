@@ -1,4 +1,11 @@
-"""Simulated time paced to wall time: ``Pacer`` (absolute deadlines) and the stepping loop."""
+"""Simulated time paced to wall time: ``Pacer`` (absolute deadlines) and the stepping loop.
+
+A paced loop steps every tick that is due, then sleeps until the tick one wake period of wall time later is due
+(WAKE_PERIOD, or shorter as its caller asks): at ``--speedup 1`` it wakes 20 times a second and steps 20 ticks at
+each wake, not once per 400 Hz tick (on a shared machine a wake costs as much as ten ticks: the sleep's system
+calls and the caches the other processes emptied; benchmarks/bench_idle.py). Whatever ``idle`` waits on (the
+MAVLink sockets) ends the sleep early, so an incoming message is answered at once, not at the next wake.
+"""
 
 from __future__ import annotations
 
@@ -11,19 +18,21 @@ from vfc.sitl import Simulation
 
 log = logging.getLogger("vfc")
 
+WAKE_PERIOD = 0.05   # s of wall time between the wakes of a paced loop that nothing wakes sooner
 
 
 class Pacer:
-    """Keeps simulated time = speedup x wall time (absolute deadlines, so nothing drifts)."""
+    """Keeps simulated time = speedup x wall time (absolute deadlines, so nothing drifts) on ``clock`` [s]."""
 
-    def __init__(self, speedup: float) -> None:
+    def __init__(self, speedup: float, clock: Callable[[], float] = time.monotonic) -> None:
         self.speedup = speedup
-        self._t0_wall = time.monotonic()
+        self.clock = clock
+        self._t0_wall = clock()
         self._t0_sim = 0.0
 
     def restart(self, sim_time: float) -> None:
         """Re-anchor at ``sim_time`` now (after a pause)."""
-        self._t0_wall = time.monotonic()
+        self._t0_wall = self.clock()
         self._t0_sim = sim_time
 
     def wait(self, sim_time: float) -> float:
@@ -31,22 +40,30 @@ class Pacer:
         if not math.isfinite(self.speedup):
             return 0.0
         due = self._t0_wall + (sim_time - self._t0_sim) / self.speedup
-        return max(0.0, due - time.monotonic())
+        return max(0.0, due - self.clock())
+
+    def next_wake(self, sim_time: float, period: float = WAKE_PERIOD) -> float:
+        """Seconds of wall time to sleep before stepping again: until the tick ``period`` seconds of wall time
+        after ``sim_time`` is due (0 when unpaced)."""
+        if not math.isfinite(self.speedup):
+            return 0.0
+        return self.wait(sim_time + period * self.speedup)
 
     def real_time_factor(self, sim_time: float) -> float:
         """Simulated seconds per wall second since the anchor."""
-        wall = time.monotonic() - self._t0_wall
+        wall = self.clock() - self._t0_wall
         return (sim_time - self._t0_sim) / wall if wall > 0 else 0.0
 
 
 def run_paced(sim: Simulation, pacer: Pacer, stop: Callable[[], bool],
-              idle: Callable[[float], None] = time.sleep, on_second: Callable[[], None] | None = None) -> None:
-    """Step ``sim`` paced by ``pacer`` until ``stop()``; ``idle(seconds)`` waits (a socket poll later)."""
+              idle: Callable[[float], None] = time.sleep, on_second: Callable[[], None] | None = None,
+              wake_period: Callable[[], float] = lambda: WAKE_PERIOD) -> None:
+    """Step ``sim`` paced by ``pacer`` until ``stop()``: every due tick at once, then ``idle(seconds)`` (which
+    may return early) until the tick ``wake_period()`` seconds of wall time later is due (module docstring)."""
     next_second = math.floor(sim.time) + 1.0
     while not stop():
-        delay = pacer.wait(sim.time)
-        if delay > 0.0005:
-            idle(min(delay, 0.05))
+        if pacer.wait(sim.time) > 0.0:
+            idle(pacer.next_wake(sim.time, wake_period()))
             continue
         sim.step()
         if on_second is not None and sim.time >= next_second:

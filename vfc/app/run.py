@@ -5,30 +5,41 @@ from __future__ import annotations
 
 import logging
 import math
-import select
+import selectors
 import signal
 import sys
-import time
 from collections.abc import Callable
 
 from vfc.app.options import RunOptions, build_simulation
-from vfc.app.pacing import Pacer, status_line
+from vfc.app.pacing import WAKE_PERIOD, Pacer, run_paced, status_line
 from vfc.app.recording import served_logs, start_log
 
 log = logging.getLogger("vfc")
 
 
 
-def _idle_on(links) -> Callable[[float], None]:
-    """An idle function that waits on the links' sockets (so a message is answered at once)."""
-    socks = [link.sock for link in links]
+def _idle_on(bridge, selector: selectors.BaseSelector) -> Callable[[float], None]:
+    """An idle function that sleeps on the links' sockets: a datagram ends the sleep and is handled at once
+    (the bridge reads them then, whatever its RECEIVE_PERIOD)."""
+    for link in bridge.links:
+        selector.register(link.sock, selectors.EVENT_READ)
 
     def idle(seconds: float) -> None:
-        if socks:
-            select.select(socks, [], [], seconds)
-        else:
-            time.sleep(seconds)
+        if selector.select(seconds):
+            bridge.pump(receive=True)
     return idle
+
+
+def _wake_period(bridge, speedup: float) -> Callable[[], float]:
+    """How long the paced loop may sleep [s of wall time]: WAKE_PERIOD, but no longer than the fastest
+    telemetry stream's interval (each message goes out near its time, and at a high speedup a wake's burst
+    stays small for the ground station's socket) and than a running bulk transfer's round gap (FTP and log
+    downloads keep their rate)."""
+    def period() -> float:
+        intervals = bridge.streams.interval_us.values()
+        p = min(WAKE_PERIOD, min(intervals) * 1e-6 / speedup) if intervals else WAKE_PERIOD
+        return min(p, bridge.paced.round_gap) if bridge.paced else p
+    return period
 
 
 def run_vehicle(opts: RunOptions, out=sys.stdout) -> int:
@@ -70,19 +81,23 @@ def run_vehicle(opts: RunOptions, out=sys.stdout) -> int:
         stop["now"] = True
 
     previous = signal.signal(signal.SIGTERM, on_signal)
-    idle = _idle_on(bridge.links)
-
-    def wait(seconds: float) -> None:
-        idle(seconds)
-        bridge.pump()
+    selector = selectors.DefaultSelector()
+    idle = _idle_on(bridge, selector)
+    wake_period = _wake_period(bridge, opts.speedup)
 
     def show() -> None:
         if tty:
-            out.write("\r" + status_line(sim, pacer.real_time_factor(sim.time)) + "\033[K")
+            out.write("\r" + status_line(bridge.sim, pacer.real_time_factor(bridge.sim.time)) + "\033[K")
             out.flush()
 
-    def done() -> bool:
-        if bridge.reboot_requested:
+    def stopping() -> bool:   # a reboot ends this simulation's loop too
+        return stop["now"] or bridge.reboot_requested or (end is not None and bridge.sim.time >= end)
+
+    try:
+        while True:
+            run_paced(bridge.sim, pacer, stopping, idle, on_second=show, wake_period=wake_period)
+            if not bridge.reboot_requested:
+                break
             if logger["now"] is not None:
                 logger["now"].close()
             reboot_vehicle(bridge, opts)
@@ -90,22 +105,11 @@ def run_vehicle(opts: RunOptions, out=sys.stdout) -> int:
             if logger["now"] is not None:
                 print(f"\nvfc: rebooted; log {logger['now'].path}", file=out, flush=True)
             pacer.restart(0.0)
-        return stop["now"] or (end is not None and bridge.sim.time >= end)
-
-    try:
-        while not done():
-            delay = pacer.wait(bridge.sim.time)
-            if delay > 0.0005:
-                wait(min(delay, 0.05))
-                continue
-            before = bridge.sim.time
-            bridge.sim.step()
-            if math.floor(bridge.sim.time) != math.floor(before):
-                show()
     except KeyboardInterrupt:
         pass
     finally:
         signal.signal(signal.SIGTERM, previous)
+        selector.close()
         bridge.close()
         if logger["now"] is not None:
             logger["now"].close()
