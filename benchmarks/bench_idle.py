@@ -2,7 +2,7 @@
 over a window of wall time after a warm-up, with and without its MCAP log and with 0, 1 or 2 pymavlink ground
 stations listening on its two links and sending a HEARTBEAT at 1 Hz, against what its ticks alone cost.
 
-    .venv/bin/python benchmarks/bench_idle.py [--seconds 20] [--warmup 5] [--repeats 3] [--no-write]
+    .venv/bin/python benchmarks/bench_idle.py [--seconds 20] [--warmup 5] [--repeats 3] [--baseline TREE] [--no-write]
 
 Reference in the same run: the same number of ticks of the same vehicle (disarmed on the ground, as the
 paced one is) stepped at full speed in this process, headless ("ticks only") and with the MAVLink bridge
@@ -77,9 +77,9 @@ def cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / CLK_TCK
 
 
-def measure_run(gcs: int, logging: bool, seconds: float, warmup: float, tmp: Path) -> Sample:
-    """Start ``vfc run --speedup 1`` on two udpout links, ``gcs`` of them with a ground station listening,
-    and measure its CPU over ``seconds`` of wall time after ``warmup``."""
+def measure_run(tree: Path, gcs: int, logging: bool, seconds: float, warmup: float, tmp: Path) -> Sample:
+    """Start ``vfc run --speedup 1`` of the source tree ``tree`` on two udpout links, ``gcs`` of them with a
+    ground station listening, and measure its CPU over ``seconds`` of wall time after ``warmup``."""
     ports = [free_udp_port(), free_udp_port()]
     station = None
     if gcs:
@@ -89,7 +89,7 @@ def measure_run(gcs: int, logging: bool, seconds: float, warmup: float, tmp: Pat
     cmd = [sys.executable, "-m", "vfc", "run", "--speedup", "1", "--seed", "1"]
     cmd += [f"--mavlink=udpout:127.0.0.1:{p}" for p in ports]
     cmd += ["--log-dir", str(tmp)] if logging else ["--no-log"]
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}   # the tree this benchmark is in
+    env = {**os.environ, "PYTHONPATH": str(tree)}
     vehicle = subprocess.Popen(cmd, cwd=tmp, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         banner = vehicle.stdout.readline()   # printed once the vehicle is built and its clock started
@@ -153,11 +153,13 @@ def main() -> int:
     parser.add_argument("--seconds", type=float, default=20.0, help="measured wall-time window per run")
     parser.add_argument("--warmup", type=float, default=5.0, help="wall seconds before the window")
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--baseline", type=Path, help="another source tree (with its built extensions) whose "
+                        "'vfc run' is measured too, interleaved (e.g. the code before a change)")
     parser.add_argument("--no-write", action="store_true", help="print only, do not update BENCHMARKS.md")
-    parser.add_argument("--label", default="", help="a note for the section's title line (e.g. 'before')")
     args = parser.parse_args()
-    cases = [(g, lg) for lg in (False, True) for g in (0, 1, 2)]
-    runs: dict[tuple[int, bool], list[Sample]] = {c: [] for c in cases}
+    trees = [("this tree", ROOT)] + ([("baseline", args.baseline.resolve())] if args.baseline else [])
+    cases = [(name, g, lg) for name, _ in trees for lg in (False, True) for g in (0, 1, 2)]
+    runs: dict[tuple[str, int, bool], list[Sample]] = {c: [] for c in cases}
     refs: dict[str, list[float]] = {"ticks": [], "bridge": [], "bridge+log": []}
     with tempfile.TemporaryDirectory(prefix="vfc-bench-idle-") as tmp_name:
         tmp = Path(tmp_name)
@@ -165,46 +167,48 @@ def main() -> int:
             refs["ticks"].append(reference_cost(args.seconds, args.warmup, False, False, tmp))
             refs["bridge"].append(reference_cost(args.seconds, args.warmup, True, False, tmp))
             refs["bridge+log"].append(reference_cost(args.seconds, args.warmup, True, True, tmp))
-            for gcs, logging in cases:
-                sample = measure_run(gcs, logging, args.seconds, args.warmup, tmp)
-                runs[(gcs, logging)].append(sample)
-                print(f"gcs {gcs} log {logging}: {sample.cpu_percent:.2f} % of a core, x{sample.rtf:.3f}",
-                      file=sys.stderr, flush=True)
+            for name, gcs, logging in cases:
+                sample = measure_run(dict(trees)[name], gcs, logging, args.seconds, args.warmup, tmp)
+                runs[(name, gcs, logging)].append(sample)
+                print(f"{name}: gcs {gcs} log {logging}: {sample.cpu_percent:.2f} % of a core, "
+                      f"x{sample.rtf:.3f}", file=sys.stderr, flush=True)
     ref = {k: statistics.median(v) for k, v in refs.items()}
+    baseline = f" --baseline {args.baseline}" if args.baseline else ""
     lines = [
         f"Command: `.venv/bin/python benchmarks/bench_idle.py --seconds {args.seconds:g} --warmup "
-        f"{args.warmup:g} --repeats {args.repeats}`. Each row: a `vfc run --speedup 1 --seed 1` process on two "
-        "udpout links (to free ports on 127.0.0.1), disarmed on the ground, with 0, 1 or 2 of the links "
-        "answered by a pymavlink ground station (udpin, HEARTBEAT at 1 Hz, reading everything); its CPU "
-        f"(utime + stime from /proc/PID/stat) over {args.seconds:g} s of wall time after {args.warmup:g} s of "
-        f"warm-up; median of {args.repeats} runs (min-max). Reference in the same run: the same vehicle's "
-        f"ticks for {args.seconds:g} simulated s stepped at full speed in the benchmark process (CPU s per "
-        "simulated s = % of a core at 1x).",
+        f"{args.warmup:g} --repeats {args.repeats}{baseline}`. Each row: a `vfc run --speedup 1 --seed 1` "
+        "process on two udpout links (to free ports on 127.0.0.1), disarmed on the ground, with 0, 1 or 2 of "
+        "the links answered by a pymavlink ground station (udpin, HEARTBEAT at 1 Hz, reading everything); its "
+        f"CPU (utime + stime from /proc/PID/stat) over {args.seconds:g} s of wall time after {args.warmup:g} s "
+        f"of warm-up; median of {args.repeats} runs (min-max), all cases interleaved. Reference in the same "
+        f"run: the same vehicle's ticks for {args.seconds:g} simulated s stepped at full speed in the benchmark "
+        "process (CPU s per simulated s = % of a core at 1x). Real-time factor: simulated s per wall s from "
+        "the vehicle's start to the stop signal.",
         "",
         *machine_lines(),
-        "- the machine was shared with other jobs (2 cores, up to 7 sessions): a process's own CPU time from "
-        "/proc is still its own, but cache and frequency effects of the load are in every figure alike",
+        "- the machine was shared with other jobs (2 cores, up to 7 sessions, load average "
+        f"{os.getloadavg()[0]:.1f} at the end): a process's own CPU time from /proc is still its own, but "
+        "cache and scheduling effects of the load are in every figure alike",
         "",
         f"Reference (median): ticks only {ref['ticks']:.2f} % of a core; ticks with the bridge streaming to 2 "
         f"sockets {ref['bridge']:.2f} %; with the bridge and the MCAP log {ref['bridge+log']:.2f} %.",
         "",
-        "| log | ground stations | % of a core, median (min-max) | x ticks only | x ticks with bridge (and log) "
-        "| real-time factor |",
-        "|---|---:|---:|---:|---:|---:|",
+        "| code | log | ground stations | % of a core, median (min-max) | x ticks only "
+        "| x ticks with bridge (and log) | real-time factor |",
+        "|---|---|---:|---:|---:|---:|---:|",
     ]
-    for gcs, logging in cases:
-        samples = runs[(gcs, logging)]
+    for name, gcs, logging in cases:
+        samples = runs[(name, gcs, logging)]
         cpu = [s.cpu_percent for s in samples]
         med = statistics.median(cpu)
         stack = ref["bridge+log" if logging else "bridge"]
-        lines.append(f"| {'yes' if logging else 'no'} | {gcs} | {med:.2f} ({min(cpu):.2f}-{max(cpu):.2f}) | "
-                     f"{med / ref['ticks']:.1f} | {med / stack:.2f} | "
+        lines.append(f"| {name} | {'yes' if logging else 'no'} | {gcs} | {med:.2f} ({min(cpu):.2f}-{max(cpu):.2f}) "
+                     f"| {med / ref['ticks']:.1f} | {med / stack:.2f} | "
                      f"{statistics.median(s.rtf for s in samples):.3f} |")
     text = "\n".join(lines)
     print(text)
     if not args.no_write:
-        title = "## Idle cost of a paced vehicle" + (f" ({args.label})" if args.label else "")
-        write_section(ROOT / "BENCHMARKS.md", title, text)
+        write_section(ROOT / "BENCHMARKS.md", "## Idle cost of a paced vehicle", text)
     return 0
 
 
