@@ -16,7 +16,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from mavlink_bridge.bridge import MavlinkBridge
 from mavlink_bridge.links import LinkSpec
-from vfc.app.pacing import WAKE_PERIOD, Pacer, run_paced
+from vfc.app.pacing import IDLE_LIMIT, WAKE_PERIOD, Pacer, run_paced
 from vfc.app.run import _idle_on, _wake_period
 from vfc.sitl import SimConfig, Simulation
 
@@ -143,3 +143,12 @@ def test_the_wake_period_follows_the_fastest_stream_and_bulk_transfers(bridge):
     b.paced.start("transfer", peer, iter([]))
     assert _wake_period(b, 1.0)() == pytest.approx(min(WAKE_PERIOD, b.paced.round_gap))
     assert b.paced.round_gap < WAKE_PERIOD
+
+
+def test_a_slow_speedup_still_wakes_four_times_a_wall_second():
+    """At 0.001x a tick is due every 2.5 s of wall time: the loop sleeps at most IDLE_LIMIT at a time (so a
+    stop request is seen), and still steps nothing early."""
+    wall = FakeWall()
+    sim, leads = paced_run(0.001, 0.01, wall)
+    assert max(wall.sleeps) <= IDLE_LIMIT + 1e-12
+    assert max(leads) <= 1e-9 and sim.tick == round(0.01 * sim.base_rate)

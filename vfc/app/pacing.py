@@ -19,6 +19,7 @@ from vfc.sitl import Simulation
 log = logging.getLogger("vfc")
 
 WAKE_PERIOD = 0.05   # s of wall time between the wakes of a paced loop that nothing wakes sooner
+IDLE_LIMIT = 0.25    # s of wall time at most in one sleep (at a low speedup a stop request is seen within it)
 
 
 class Pacer:
@@ -63,7 +64,7 @@ def run_paced(sim: Simulation, pacer: Pacer, stop: Callable[[], bool],
     next_second = math.floor(sim.time) + 1.0
     while not stop():
         if pacer.wait(sim.time) > 0.0:
-            idle(pacer.next_wake(sim.time, wake_period()))
+            idle(min(pacer.next_wake(sim.time, wake_period()), IDLE_LIMIT))
             continue
         sim.step()
         if on_second is not None and sim.time >= next_second:
