@@ -130,19 +130,27 @@ def test_a_datagram_ends_the_idle_and_is_answered_in_it(bridge):
     assert replies[0].ts1 == 123456789 and replies[0].tc1 == b.now_us() * 1000
 
 
-def test_the_wake_period_follows_the_fastest_stream_and_bulk_transfers(bridge):
-    """Default streams (the fastest at 4 Hz): WAKE_PERIOD; ATTITUDE at 50 Hz: 20 ms at 1x, 2 ms at 10x; an
-    FTP or log transfer running: at most ``PacedStreams.round_gap`` (its rate is kept)."""
+def test_the_wake_period_ends_at_the_next_telemetry_message_and_for_bulk_transfers(bridge):
+    """Default streams, all just sent at t = 0 (the fastest, 4 Hz, next due at 0.25 s): WAKE_PERIOD; 0.22 s
+    later: 0.03 s (the wake sends them on time); ATTITUDE at 50 Hz: 20 ms at 1x, 2 ms at 10x; an FTP or log
+    transfer running: at most ``PacedStreams.round_gap`` (its rate is kept)."""
     b, _client, _address = bridge
+    b.streams.due(b.now_us())
     assert _wake_period(b, 1.0)() == pytest.approx(WAKE_PERIOD)
+    b.sim.run(0.22)
+    assert _wake_period(b, 1.0)() == pytest.approx(0.03)
+    assert _wake_period(b, 10.0)() == pytest.approx(0.003)
     b.streams.set_rate(mav.MAVLINK_MSG_ID_ATTITUDE, 50.0, now_us=b.now_us())
+    b.streams.due(b.now_us())
     assert _wake_period(b, 1.0)() == pytest.approx(0.02)
     assert _wake_period(b, 10.0)() == pytest.approx(0.002)
     b.streams.set_rate(mav.MAVLINK_MSG_ID_ATTITUDE, 0.0, now_us=b.now_us())
+    b.sim.run(0.25)
+    b.streams.due(b.now_us())
     peer = next(iter(b.links[0].peers.values()), None)
     b.paced.start("transfer", peer, iter([]))
-    assert _wake_period(b, 1.0)() == pytest.approx(min(WAKE_PERIOD, b.paced.round_gap))
     assert b.paced.round_gap < WAKE_PERIOD
+    assert _wake_period(b, 1.0)() == pytest.approx(b.paced.round_gap)
 
 
 def test_a_slow_speedup_still_wakes_four_times_a_wall_second():

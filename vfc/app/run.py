@@ -31,13 +31,15 @@ def _idle_on(bridge, selector: selectors.BaseSelector) -> Callable[[float], None
 
 
 def _wake_period(bridge, speedup: float) -> Callable[[], float]:
-    """How long the paced loop may sleep [s of wall time]: WAKE_PERIOD, but no longer than the fastest
-    telemetry stream's interval (each message goes out near its time, and at a high speedup a wake's burst
-    stays small for the ground station's socket) and than a running bulk transfer's round gap (FTP and log
-    downloads keep their rate)."""
+    """How long the paced loop may sleep [s of wall time]: WAKE_PERIOD, but no longer than until the next
+    telemetry message is due (each goes out at its tick, as at one wake per tick; at a high speedup a wake's
+    burst stays small for the ground station's socket) and than a running bulk transfer's round gap (FTP and
+    log downloads keep their rate)."""
     def period() -> float:
-        intervals = bridge.streams.interval_us.values()
-        p = min(WAKE_PERIOD, min(intervals) * 1e-6 / speedup) if intervals else WAKE_PERIOD
+        p = WAKE_PERIOD
+        upcoming = bridge.streams.next_us.values()
+        if upcoming:
+            p = min(p, max(0.0, min(upcoming) * 1e-6 - bridge.sim.time) / speedup)
         return min(p, bridge.paced.round_gap) if bridge.paced else p
     return period
 
