@@ -33,13 +33,13 @@ from report import machine_lines, write_section  # noqa: E402
 CLK_TCK = os.sysconf("SC_CLK_TCK")
 
 GROUND_STATION = r"""
-import os, select, sys, time
+import os, select, signal, sys, time
 os.environ["MAVLINK20"] = "1"
 from pymavlink import mavutil
 conns = [mavutil.mavlink_connection(f"udpin:127.0.0.1:{p}", source_system=255, source_component=190)
          for p in sys.argv[1:]]
+signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
 print("ready", flush=True)
-counts = [0] * len(conns)
 next_beat = time.monotonic()
 while True:
     now = time.monotonic()
@@ -47,11 +47,13 @@ while True:
         next_beat += 1.0
         for c in conns:   # (a udpin connection sends nothing until it has heard the vehicle)
             c.mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_GCS, mavutil.mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+        conns[0].mav.timesync_send(0, time.monotonic_ns())   # its answer's round trip: the reply latency
     ready, _, _ = select.select([c.port for c in conns], [], [], max(0.0, next_beat - time.monotonic()))
-    for i, c in enumerate(conns):
+    for c in conns:
         if c.port in ready:
-            while c.recv_msg() is not None:
-                counts[i] += 1
+            while (m := c.recv_msg()) is not None:
+                if m.get_type() == "TIMESYNC" and m.tc1 != 0:
+                    print(f"rtt {(time.monotonic_ns() - m.ts1) / 1e6:.3f}", flush=True)
 """
 
 
@@ -61,6 +63,7 @@ class Sample:
 
     cpu_percent: float    # % of one core over the window (utime + stime)
     rtf: float            # simulated s per wall s over the whole run (from its "stopped at" line)
+    rtts: list[float]     # ms of wall time from a TIMESYNC request to its answer (with a ground station)
 
 
 def free_udp_port() -> int:
@@ -105,13 +108,15 @@ def measure_run(tree: Path, gcs: int, logging: bool, seconds: float, warmup: flo
         if vehicle.poll() is None:
             vehicle.kill()
             vehicle.wait()
+        rtts = []
         if station is not None:
-            station.kill()
-            station.wait()
+            station.terminate()
+            lines, _ = station.communicate(timeout=30)
+            rtts = [float(line.split()[1]) for line in lines.splitlines() if line.startswith("rtt ")]
     found = re.search(r"stopped at t = ([0-9.]+) s", out)
     if found is None:
         raise RuntimeError(f"vfc run did not stop cleanly:\n{banner}{out}\n{err}")
-    return Sample(100.0 * (c1 - c0) / (w1 - w0), float(found.group(1)) / wall)
+    return Sample(100.0 * (c1 - c0) / (w1 - w0), float(found.group(1)) / wall, rtts)
 
 
 def reference_cost(seconds: float, warmup: float, bridge: bool, logging: bool, tmp: Path) -> float:
@@ -146,6 +151,15 @@ def reference_cost(seconds: float, warmup: float, bridge: bool, logging: bool, t
     if logger is not None:
         logger.close()
     return cost
+
+
+def latency(samples: list[Sample]) -> str:
+    """The round trips of every run of a case: median (90th percentile, max) in ms; "-" without any."""
+    rtts = sorted(r for s in samples for r in s.rtts)
+    if not rtts:
+        return "-"
+    return (f"{statistics.median(rtts):.1f} ({rtts[min(len(rtts) - 1, int(0.9 * len(rtts)))]:.1f}, "
+            f"{rtts[-1]:.1f}), {len(rtts)} requests")
 
 
 def main() -> int:
@@ -183,7 +197,8 @@ def main() -> int:
         f"of warm-up; median of {args.repeats} runs (min-max), all cases interleaved. Reference in the same "
         f"run: the same vehicle's ticks for {args.seconds:g} simulated s stepped at full speed in the benchmark "
         "process (CPU s per simulated s = % of a core at 1x). Real-time factor: simulated s per wall s from "
-        "the vehicle's start to the stop signal.",
+        "the vehicle's start to the stop signal. Round trip: the first ground station sends a TIMESYNC request "
+        "(tc1 = 0) with each heartbeat and times the answer.",
         "",
         *machine_lines(),
         "- the machine was shared with other jobs (2 cores, up to 7 sessions, load average "
@@ -194,8 +209,8 @@ def main() -> int:
         f"sockets {ref['bridge']:.2f} %; with the bridge and the MCAP log {ref['bridge+log']:.2f} %.",
         "",
         "| code | log | ground stations | % of a core, median (min-max) | x ticks only "
-        "| x ticks with bridge (and log) | real-time factor |",
-        "|---|---|---:|---:|---:|---:|---:|",
+        "| x ticks with bridge (and log) | real-time factor | TIMESYNC round trip, ms: median (90th pct, max) |",
+        "|---|---|---:|---:|---:|---:|---:|---:|",
     ]
     for name, gcs, logging in cases:
         samples = runs[(name, gcs, logging)]
@@ -204,7 +219,7 @@ def main() -> int:
         stack = ref["bridge+log" if logging else "bridge"]
         lines.append(f"| {name} | {'yes' if logging else 'no'} | {gcs} | {med:.2f} ({min(cpu):.2f}-{max(cpu):.2f}) "
                      f"| {med / ref['ticks']:.1f} | {med / stack:.2f} | "
-                     f"{statistics.median(s.rtf for s in samples):.3f} |")
+                     f"{statistics.median(s.rtf for s in samples):.3f} | {latency(samples)} |")
     text = "\n".join(lines)
     print(text)
     if not args.no_write:
