@@ -94,7 +94,7 @@ class MavlinkBridge:
         self.log_files = log_files if log_files is not None else LogDirectory(None)
         self.ftp = FtpServer(self.log_files, self._packed_params if self.dialect.param_file else None, clock)
         self.log_server = LogServer(self.log_files, lambda: self.vehicle.snapshot().armed)
-        self.paced = PacedStreams()   # FTP bursts, log data and listings: a few frames per round
+        self.paced: PacedStreams[Peer] = PacedStreams()   # FTP bursts, log data and listings: a few frames per round
         self.flavour = dialect.flavour(self)   # the dialect's behaviours (flavour.Flavour: ArduPilot's)
         self.commands.handlers.update(self.flavour.command_handlers())
         # Observers of the traffic: tap(direction "in"/"out", peer, message, wire bytes, wall time of the
@@ -233,13 +233,14 @@ class MavlinkBridge:
         return self.flavour.set_mode(custom)
 
     # --- receiving ---------------------------------------------------------------------------------------
-    def pump(self) -> None:
+    def pump(self, receive: bool = False) -> None:
         """One bridge round: receive and dispatch, protocol timers, telemetry, GCS link watch.
 
         The sockets are read at most once per RECEIVE_PERIOD of wall time (at 100x a controller tick takes
-        25 us of wall time; a message still waits at most a millisecond)."""
+        25 us of wall time; a message still waits at most a millisecond), or now with ``receive`` (the caller
+        saw a socket readable)."""
         now = self._now = self.clock()
-        if now - self._last_receive >= RECEIVE_PERIOD:
+        if receive or now - self._last_receive >= RECEIVE_PERIOD:
             self._last_receive = now
             for link in self.links:
                 for peer, data in link.receive(now):

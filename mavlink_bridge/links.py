@@ -16,6 +16,7 @@ import ipaddress
 import logging
 import socket
 from dataclasses import dataclass, field
+from typing import Any
 
 log = logging.getLogger("vfc.mavlink")
 
@@ -78,7 +79,7 @@ class Peer:
     mavlink1: bool = False             # answer a MAVLink 1 peer in MAVLink 1
     last_heard: float = float("-inf")  # wall time
     learned: float = float("-inf")     # wall time it was first heard
-    parser: object | None = None       # per-peer MAVLink parser state (the bridge's)
+    parser: Any = None                 # per-peer MAVLink parser state (the bridge's pymavlink MAVLink)
     gcs: bool = False                  # it has sent a ground station's HEARTBEAT (the bridge sets it)
     tx_seq: int = 0                    # MAVLink sequence number of the next frame sent to it (mod 256)
     stats: dict[str, int] = field(default_factory=lambda: {"rx": 0, "tx": 0, "bad": 0})

@@ -12,6 +12,7 @@ from __future__ import annotations
 import logging
 from collections.abc import Callable, Hashable, Iterator
 from dataclasses import dataclass
+from typing import Any, Generic, TypeVar
 
 log = logging.getLogger("vfc.mavlink")
 
@@ -25,34 +26,44 @@ class _Bucket:
     stamp: float
 
 
-class PacedStreams:
-    """Running bulk transfers, paced per peer (see the module docstring)."""
+PeerT = TypeVar("PeerT", bound=Hashable)
+Key = tuple[Any, ...]   # ("ftp", client, session), ("log", peer, ...): the kind first
+
+
+class PacedStreams(Generic[PeerT]):
+    """Running bulk transfers, paced per peer (see the module docstring), of the bridge's peer type."""
 
     def __init__(self, rate: float = DEFAULT_RATE, burst: int = DEFAULT_BURST) -> None:
         self.rate, self.burst = rate, burst
-        self._streams: dict[Hashable, tuple[object, Iterator]] = {}
-        self._buckets: dict[object, _Bucket] = {}
+        self._streams: dict[Key, tuple[PeerT, Iterator]] = {}
+        self._buckets: dict[PeerT, _Bucket] = {}
+
+    @property
+    def round_gap(self) -> float:
+        """The longest wall time [s] between two rounds that keeps every transfer at ``rate``: half the time an
+        empty bucket takes to fill (a paced loop that sleeps longer would cap them at ``burst`` per round)."""
+        return 0.5 * self.burst / self.rate
 
     def __len__(self) -> int:
         return len(self._streams)
 
-    def running(self) -> list[Hashable]:
+    def running(self) -> list[Key]:
         """The keys of the running transfers."""
         return list(self._streams)
 
-    def start(self, key: Hashable, peer, frames: Iterator) -> None:
+    def start(self, key: Key, peer: PeerT, frames: Iterator) -> None:
         """Send ``frames`` to ``peer`` from the next round on (replacing the transfer under ``key``)."""
         self.cancel(key)
         self._streams[key] = (peer, frames)
 
-    def cancel(self, key: Hashable) -> None:
+    def cancel(self, key: Key) -> None:
         """Stop the transfer under ``key`` (its iterator is closed)."""
         old = self._streams.pop(key, None)
         if old is not None and hasattr(old[1], "close"):
             old[1].close()
 
-    def pump(self, now: float, send: Callable[[object, object], None],
-             alive: Callable[[object], bool] = lambda peer: True) -> None:
+    def pump(self, now: float, send: Callable[[PeerT, Any], None],
+             alive: Callable[[PeerT], bool] = lambda peer: True) -> None:
         """Send what the buckets allow now; ``alive(peer)`` False drops a peer's transfers."""
         for key, (peer, frames) in list(self._streams.items()):
             if not alive(peer):

@@ -5,14 +5,13 @@ from __future__ import annotations
 
 import logging
 import math
-import select
+import selectors
 import signal
 import sys
-import time
 from collections.abc import Callable
 
 from vfc.app.options import RunOptions, build_simulation
-from vfc.app.pacing import Pacer, status_line
+from vfc.app.pacing import WAKE_PERIOD, Pacer, run_paced, status_line
 from vfc.app.recording import served_logs, start_log
 from vfc.sitl import Simulation
 
@@ -20,16 +19,30 @@ log = logging.getLogger("vfc")
 
 
 
-def _idle_on(links) -> Callable[[float], None]:
-    """An idle function that waits on the links' sockets (so a message is answered at once)."""
-    socks = [link.sock for link in links]
+def _idle_on(bridge, selector: selectors.BaseSelector) -> Callable[[float], None]:
+    """An idle function that sleeps on the links' sockets: a datagram ends the sleep and is handled at once
+    (the bridge reads them then, whatever its RECEIVE_PERIOD)."""
+    for link in bridge.links:
+        selector.register(link.sock, selectors.EVENT_READ)
 
     def idle(seconds: float) -> None:
-        if socks:
-            select.select(socks, [], [], seconds)
-        else:
-            time.sleep(seconds)
+        if selector.select(seconds):
+            bridge.pump(receive=True)
     return idle
+
+
+def _wake_period(bridge, speedup: float) -> Callable[[], float]:
+    """How long the paced loop may sleep [s of wall time]: WAKE_PERIOD, but no longer than until the next
+    telemetry message is due (each goes out at its tick, as at one wake per tick; at a high speedup a wake's
+    burst stays small for the ground station's socket) and than a running bulk transfer's round gap (FTP and
+    log downloads keep their rate)."""
+    def period() -> float:
+        p = WAKE_PERIOD
+        upcoming = bridge.streams.next_us.values()
+        if upcoming:
+            p = min(p, max(0.0, min(upcoming) * 1e-6 - bridge.vehicle.time) / speedup)
+        return min(p, bridge.paced.round_gap) if bridge.paced else p
+    return period
 
 
 def run_vehicle(opts: RunOptions, out=sys.stdout) -> int:
@@ -72,19 +85,23 @@ def run_vehicle(opts: RunOptions, out=sys.stdout) -> int:
         stop["now"] = True
 
     previous = signal.signal(signal.SIGTERM, on_signal)
-    idle = _idle_on(bridge.links)
-
-    def wait(seconds: float) -> None:
-        idle(seconds)
-        bridge.pump()
+    selector = selectors.DefaultSelector()
+    idle = _idle_on(bridge, selector)
+    wake_period = _wake_period(bridge, opts.speedup)
 
     def show() -> None:
         if tty:
             out.write("\r" + status_line(now["sim"], pacer.real_time_factor(now["sim"].time)) + "\033[K")
             out.flush()
 
-    def done() -> bool:
-        if bridge.reboot_requested:
+    def stopping() -> bool:   # a reboot ends this simulation's loop too
+        return stop["now"] or bridge.reboot_requested or (end is not None and now["sim"].time >= end)
+
+    try:
+        while True:
+            run_paced(now["sim"], pacer, stopping, idle, on_second=show, wake_period=wake_period)
+            if not bridge.reboot_requested:
+                break
             if logger["now"] is not None:
                 logger["now"].close()
             now["sim"] = reboot_vehicle(bridge, opts)
@@ -92,22 +109,11 @@ def run_vehicle(opts: RunOptions, out=sys.stdout) -> int:
             if logger["now"] is not None:
                 print(f"\nvfc: rebooted; log {logger['now'].path}", file=out, flush=True)
             pacer.restart(0.0)
-        return stop["now"] or (end is not None and now["sim"].time >= end)
-
-    try:
-        while not done():
-            delay = pacer.wait(now["sim"].time)
-            if delay > 0.0005:
-                wait(min(delay, 0.05))
-                continue
-            before = now["sim"].time
-            now["sim"].step()
-            if math.floor(now["sim"].time) != math.floor(before):
-                show()
     except KeyboardInterrupt:
         pass
     finally:
         signal.signal(signal.SIGTERM, previous)
+        selector.close()
         bridge.close()
         if logger["now"] is not None:
             logger["now"].close()
