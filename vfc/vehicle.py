@@ -110,6 +110,11 @@ class Vehicle:
         controller.listeners.append(self._on_event)
         controller.params.on_change(self._on_param)
 
+    def world_changed(self) -> None:
+        """The harness changed what the vehicle's snapshot reports outside the controller's tick (a swarm's
+        shared wind, a fault): the next read builds a new snapshot."""
+        self._snapshot = None
+
     # --- clock ---------------------------------------------------------------------------------------------
     @property
     def tick(self) -> int:

@@ -191,6 +191,7 @@ class Simulation:
 
     def step(self) -> None:
         """One controller tick: sense, estimate, control, then physics for one controller period."""
+        self.vehicle.world_changed()   # the world may have changed since the last tick (a swarm's wind)
         if self.params.version != self._sim_param_version:
             self._apply_sim_params()
         quad = self.quad
