@@ -95,6 +95,12 @@ def test_gps_failure_lands(flight):
     """GPS off in a 5 m hover: the vehicle switches to LAND (logged status), the truth descends to the ground
     without drifting more than 5 m (attitude and baro hold it level; no position) and the vehicle disarms."""
     m, _, log = flight
+    check_gps_failure_lands(log, m)
+
+
+def check_gps_failure_lands(log, m: dict[str, float]) -> None:
+    """The logged reaction to GPS off (marks "gps", "gps_landed"), as the test above states (shared with
+    tests/protocol/test_px4_grpc.py)."""
     st = window(log, "/vehicle/status", m["gps"], m["gps_landed"])
     modes = {MODES[int(i)] for i in st["mode"]}
     assert Mode.LAND in modes, modes
@@ -111,6 +117,12 @@ def test_motor_failure_falls(flight):
     """Motor 1 off in a 5 m hover: the truth falls to the ground within 5 s of simulated time (a quadrotor
     cannot hover on three motors), the crash check marks it crashed or the vehicle disarms."""
     m, _, log = flight
+    check_motor_failure_falls(log, m)
+
+
+def check_motor_failure_falls(log, m: dict[str, float]) -> None:
+    """The logged reaction to motor 1 off (marks "motor", "end"), as the test above states (shared with
+    tests/protocol/test_px4_grpc.py)."""
     s = window(log, "/vehicle/state", m["motor"], m["end"])
     assert abs(float(s["z"][0]) - HOVER_ALT) < HOVER_TOL
     down = np.nonzero(s["z"] < 0.3)[0]

@@ -284,6 +284,12 @@ def test_offboard_from_the_ground_flies_the_square(flight):
     MAVSDK reports Offboard throughout."""
     m, v, log = flight
     assert v["offboard_mode"] == FlightMode.OFFBOARD
+    check_square(log, m)
+
+
+def check_square(log, m: dict[str, float]) -> None:
+    """The truth of the offboard square (marks "offboard", "square", "corner3") against the tolerances above
+    (shared with tests/protocol/test_px4_grpc.py)."""
     start = _truth(log, m["offboard"] - 0.5, m["offboard"])
     assert len(start["z"]) and float(np.max(start["z"])) < 0.2   # on the ground when OFFBOARD started
     sq = _truth(log, m["square"], m["corner3"])
@@ -305,6 +311,12 @@ def test_orbit_radius_speed_heading(flight):
     the centre decreasing, counter-clockwise positive in ENU) more than once, and faces the centre
     (YAW_TOL). MAVSDK's do_orbit returned without error."""
     m, _, log = flight
+    check_orbit(log, m)
+
+
+def check_orbit(log, m: dict[str, float]) -> None:
+    """The truth of the orbit (marks "orbit", "orbit_end") against the tolerances above (shared with
+    tests/protocol/test_px4_grpc.py)."""
     s = _truth(log, m["orbit"], m["orbit_end"])
     r = np.hypot(s["x"], s["y"])
     on = np.nonzero(np.abs(r - ORBIT_RADIUS) < RADIUS_TOL / 2)[0]
