@@ -9,6 +9,7 @@ finished); the second serves the directory to MAVSDK.
 from __future__ import annotations
 
 import threading
+from pathlib import Path
 
 import pytest
 from mavsdk.plugins.ftp.ftp import Ftp, FtpResult
@@ -42,13 +43,8 @@ def test_ftp_and_log_files_download_a_runs_mcap(launch_vehicle, tmp_path):
     """ftp.list_directory('/') lists the first run's log with its size; ftp.download and
     log_files.download_log_file (the entry of that size) both fetch it byte for byte; the copy reads as a
     complete flight log of FIRST_RUN simulated seconds (within 0.1 s) at PX4's SITL home."""
-    log_dir = tmp_path / "logs"
-    first = launch_vehicle.start(speedup="max", args=["--flavour", "px4", "--log-dir", str(log_dir),
-                                                      "--duration", str(FIRST_RUN)])
-    assert first.process.wait(PHASE_TIMEOUT) == 0, first.describe()
-    (log_path,) = log_dir.glob("*.mcap")
+    log_path, vehicle = serve_a_finished_log(launch_vehicle, tmp_path / "logs")
     original = log_path.read_bytes()
-    vehicle = launch_vehicle.start(speedup=5, args=["--flavour", "px4", "--log-dir", str(log_dir)])
     c = _start_client(vehicle)
     try:
         ftp = Ftp(c.system)   # one instance, kept while its transfers run (a collected one frees their callbacks)
@@ -69,6 +65,21 @@ def test_ftp_and_log_files_download_a_runs_mcap(launch_vehicle, tmp_path):
         assert copy.read_bytes() == original
     finally:
         c.close()
+    check_first_run_log(copy)
+
+
+def serve_a_finished_log(launch_vehicle, log_dir: Path):
+    """Run ``vfc run --flavour px4`` for FIRST_RUN simulated s logging into ``log_dir``, then start a second
+    run serving that directory: (the first run's finished log, the second vehicle)."""
+    first = launch_vehicle.start(speedup="max", args=["--flavour", "px4", "--log-dir", str(log_dir),
+                                                      "--duration", str(FIRST_RUN)])
+    assert first.process.wait(PHASE_TIMEOUT) == 0, first.describe()
+    (log_path,) = log_dir.glob("*.mcap")
+    return log_path, launch_vehicle.start(speedup=5, args=["--flavour", "px4", "--log-dir", str(log_dir)])
+
+
+def check_first_run_log(copy: Path) -> None:
+    """The downloaded copy reads as a complete flight log of FIRST_RUN simulated s (0.1 s) at PX4's home."""
     log = logs.read(copy)
     assert log.complete and log.duration == pytest.approx(FIRST_RUN, abs=0.1)
     assert log.run["home_resolved"] == pytest.approx([47.397742, 8.545594, 488.0], abs=1e-7)

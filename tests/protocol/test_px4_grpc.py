@@ -15,9 +15,13 @@ flight test judges the run's MCAP log (``/vehicle/state``, ``/vehicle/status``, 
 * action.do_orbit (10 m, 2 m/s, front to the centre);
 * failure.inject (SYS_FAILURE_EN 1 set through param.set_param_int): GPS off lands, a motor off falls.
 
-The test owns the ``mavsdk_server`` process: it starts the binary ``mavsdk_grpc`` bundles on a free TCP port
-(two xdist workers never share a gRPC port) and kills it at teardown; ``System(mavsdk_server_address=...,
-port=...)`` then only connects to it.
+And one more pair of runs: ``ftp`` and ``log_files`` download a finished run's MCAP log byte for byte.
+
+The test owns the ``mavsdk_server`` process: ``System()`` + ``connect(system_address=...)`` would start the
+bundled binary itself (on gRPC port 50051 unless told otherwise, killed only when the System is collected);
+instead the test starts that binary with the same arguments on a free TCP port (two xdist workers never share
+a gRPC port), kills it at teardown, and ``System(mavsdk_server_address="127.0.0.1", port=...)`` only
+connects to it.
 """
 
 from __future__ import annotations
@@ -42,6 +46,7 @@ from mavsdk_grpc.offboard import PositionNedYaw
 from mavsdk_grpc.telemetry import FlightMode
 from test_mavsdk import geo_of
 from test_px4_failures import HOVER_ALT, check_gps_failure_lands, check_motor_failure_falls
+from test_px4_ftp_logs import check_first_run_log, serve_a_finished_log
 from test_px4_user import (
     CMAC,
     OFFBOARD_ALT,
@@ -94,7 +99,8 @@ class MavsdkServer:
         self.log_path = log_path
         self._out = log_path.open("wb")
         self.process = subprocess.Popen(
-            [str(binary), "-p", str(self.port), f"udpin://127.0.0.1:{vehicle_port}"],
+            [str(binary), "-p", str(self.port), "--sysid", "245", "--compid", "190",   # System()'s own arguments
+             f"udpin://127.0.0.1:{vehicle_port}"],
             stdout=self._out, stderr=subprocess.STDOUT, start_new_session=True)
 
     def output(self) -> str:
@@ -290,25 +296,35 @@ class Flight:
     wall_s: float
 
 
-@pytest.fixture(scope="module")
-def flight(launch_vehicle_module, tmp_path_factory) -> Flight:
-    """Fly ``tutorial`` against ``vfc run --flavour px4`` through an owned mavsdk_server; read the log."""
-    log_dir = tmp_path_factory.mktemp("px4_grpc_logs")
-    vehicle = launch_vehicle_module.start(speedup=SPEEDUP, args=["--flavour", "px4", "--log-dir", str(log_dir)])
-    server = MavsdkServer(vehicle.port, log_dir.parent / f"{log_dir.name}-mavsdk_server.txt")
-    m: dict[str, float] = {}
-    v: dict[str, object] = {}
+def run_script(vehicle, script, server_log: Path, timeout: float) -> float:
+    """Run ``script(drone)`` (a coroutine function) with ``asyncio.run`` against ``vehicle`` through a
+    mavsdk_server this test owns (output in ``server_log``), then stop both; the wall time it took [s]."""
+    server = MavsdkServer(vehicle.port, server_log)
     start = time.monotonic()
     try:
         drone = System(mavsdk_server_address="127.0.0.1", port=server.port)
-        asyncio.run(asyncio.wait_for(tutorial(drone, m, v), 12 * PHASE_TIMEOUT))
+        asyncio.run(asyncio.wait_for(script(drone), timeout))
     except Exception as err:
-        raise AssertionError(f"{err!r}\nmarks {m}\nmavsdk_server:\n{server.output()}\n{vehicle.describe()}") from err
+        raise AssertionError(f"{err!r}\nmavsdk_server:\n{server.output()}\n{vehicle.describe()}") from err
     finally:
-        wall = time.monotonic() - start
         with contextlib.suppress(Exception):
             server.stop()
         vehicle.stop()
+    return time.monotonic() - start
+
+
+@pytest.fixture(scope="module")
+def flight(launch_vehicle_module, tmp_path_factory) -> Flight:
+    """Fly ``tutorial`` against ``vfc run --flavour px4``; read the run's log."""
+    log_dir = tmp_path_factory.mktemp("px4_grpc_logs")
+    vehicle = launch_vehicle_module.start(speedup=SPEEDUP, args=["--flavour", "px4", "--log-dir", str(log_dir)])
+    m: dict[str, float] = {}
+    v: dict[str, object] = {}
+    try:
+        wall = run_script(vehicle, lambda drone: tutorial(drone, m, v), log_dir.parent / f"{log_dir.name}-server.txt",
+                          12 * PHASE_TIMEOUT)
+    except AssertionError as err:
+        raise AssertionError(f"{err}\nmarks {m}") from err
     print(f"the gRPC flight: {wall:.1f} s wall, {m.get('end', 0.0):.1f} s simulated")
     (path,) = sorted(log_dir.glob("*.mcap"))
     return Flight(m, v, logs.read(path), wall)
@@ -400,3 +416,40 @@ def test_injected_gps_failure_lands(flight):
 def test_injected_motor_failure_falls(flight):
     """test_px4_failures' check: motor 1 off in a 5 m hover: on the ground within 5 s, disarmed."""
     check_motor_failure_falls(flight.log, flight.marks)
+
+
+async def fetch_log(drone: System, name: str, size: int, out: Path) -> dict[str, object]:
+    """ftp.list_directory('/'), ftp.download of ``name`` into ``out``/ftp, log_files.get_entries and
+    download_log_file of the entry of ``size`` bytes to ``out``/log_files.mcap: what each returned."""
+    await drone.connect()
+    async for state in drone.core.connection_state():
+        if state.is_connected:
+            break
+    got: dict[str, object] = {"listing": [str(e) for e in (await drone.ftp.list_directory("/")).entries]}
+    (out / "ftp").mkdir()
+    got["ftp_progress"] = [p async for p in drone.ftp.download(f"/{name}", str(out / "ftp"), False)]
+    entries = await drone.log_files.get_entries()
+    got["entries"] = [(e.id, e.size_bytes) for e in entries]
+    (entry,) = [e for e in entries if e.size_bytes == size]
+    got["log_progress"] = [p async for p in drone.log_files.download_log_file(entry, str(out / "log_files.mcap"))]
+    return got
+
+
+@pytest.mark.timeout(300)
+def test_ftp_and_log_files_download_a_runs_mcap(launch_vehicle, tmp_path):
+    """As tests/protocol/test_px4_ftp_logs.py with the native binding: a finished run's MCAP log is listed by
+    ftp.list_directory('/') and downloaded byte for byte by ftp.download and by log_files.download_log_file
+    (the entry of its size); the copy reads as test_px4_ftp_logs' check_first_run_log says."""
+    log_path, vehicle = serve_a_finished_log(launch_vehicle, tmp_path / "logs")
+    original = log_path.read_bytes()
+    got: dict[str, object] = {}
+
+    async def script(drone: System) -> None:
+        got.update(await fetch_log(drone, log_path.name, len(original), tmp_path))
+
+    run_script(vehicle, script, tmp_path / "server.txt", 3 * PHASE_TIMEOUT)
+    assert any(log_path.name in f for f in got["listing"]), got["listing"]
+    assert (tmp_path / "ftp" / log_path.name).read_bytes() == original
+    copy = tmp_path / "log_files.mcap"
+    assert copy.read_bytes() == original, got["entries"]
+    check_first_run_log(copy)
