@@ -13,6 +13,7 @@ flight test judges the run's MCAP log (``/vehicle/state``, ``/vehicle/status``, 
 * the geofence of an inclusion polygon plus a zero-radius circle through MAVSDK's geofence plugin;
 * takeoff and land; offboard from the ground (arm, position 0,0,0, start, 5 m up, the 10 m square);
 * action.do_orbit (10 m, 2 m/s, front to the centre);
+* manual_control in POSCTL: centred sticks hold, the forward stick is a velocity along the heading;
 * failure.inject (SYS_FAILURE_EN 1 set through param.set_param_int): GPS off lands, a motor off falls.
 
 And one more pair of runs: ``ftp`` and ``log_files`` download a finished run's MCAP log byte for byte.
@@ -37,6 +38,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import test_px4_manual as manual
 from mavsdk_grpc import System
 from mavsdk_grpc.action import OrbitYawBehavior
 from mavsdk_grpc.failure import FailureType, FailureUnit
@@ -47,6 +49,7 @@ from mavsdk_grpc.telemetry import FlightMode
 from test_mavsdk import geo_of
 from test_px4_failures import HOVER_ALT, check_gps_failure_lands, check_motor_failure_falls
 from test_px4_ftp_logs import check_first_run_log, serve_a_finished_log
+from test_px4_manual import check_centred_sticks_hold, check_forward_stick
 from test_px4_user import (
     CMAC,
     OFFBOARD_ALT,
@@ -264,8 +267,16 @@ async def _fly(drone: System, w: Watch, m: dict[str, float], v: dict[str, object
     await drone.action.hold()
     await until(lambda: w.mode == FlightMode.HOLD and abs(w.up() - HOVER_ALT) < 0.3, "Hold after the orbit", w)
 
+    # POSCTL with the sticks, from a settled hover: centred, forward, centred (test_px4_manual's flight).
+    held = w.now
+    await until(lambda: w.now > held + 3.0, "the hover settling after the orbit", w)
+    await _sticks(drone, w, m)
+    await drone.action.hold()
+    await until(lambda: w.mode == FlightMode.HOLD and abs(w.up() - HOVER_ALT) < 0.3, "Hold after POSCTL", w)
+
     # GPS off in the hover: PX4 lands. Then GPS back, a new takeoff, a motor off.
-    await until(lambda: w.now > m["orbit_end"] + 5.0, "the hover settling", w)
+    settled = w.now
+    await until(lambda: w.now > settled + 3.0, "the hover settling", w)
     m["gps"] = w.now
     await drone.failure.inject(FailureUnit.SENSOR_GPS, FailureType.OFF, 0)
     await until(lambda: not w.armed, "the landing without GPS", w)
@@ -284,6 +295,39 @@ async def _fly(drone: System, w: Watch, m: dict[str, float], v: dict[str, object
     await until(lambda: not w.armed, "the fall and disarm", w)
     await until(lambda: w.now > m["motor"] + 0.5 or w.truth is None, "0.5 s on the ground", w)
     m["end"] = w.now
+
+
+async def _sticks(drone: System, w: Watch, m: dict[str, float]) -> None:
+    """MANUAL_CONTROL streamed at 20 Hz of wall time by a task for the whole POSCTL part (PX4 counts pilot input
+    lost after COM_RC_LOSS_T of silence); marks "hold1", "push", "release", "hold2"."""
+    sticks = [0.0, 0.0, 0.5, 0.0]   # x pitch, y roll, z throttle (0.5 centred), r yaw
+
+    async def stream() -> None:
+        while True:
+            await drone.manual_control.set_manual_control_input(*sticks)
+            await asyncio.sleep(0.05)
+
+    await drone.manual_control.set_manual_control_input(*sticks)   # MAVSDK enters POSCTL only once input was set
+    task = asyncio.create_task(stream())
+    try:
+        await drone.manual_control.start_position_control()
+        await until(lambda: w.mode == FlightMode.POSCTL, "POSCTL", w)
+
+        async def after(seconds: float, what: str) -> float:
+            t0 = w.now
+            await until(lambda: w.now >= t0 + seconds, what, w)
+            return t0
+
+        m["hold1"] = await after(manual.HOLD_S, "the first centred hold")
+        sticks[0] = manual.PUSH
+        m["push"] = await after(manual.PUSH_S, "the forward push")
+        sticks[0] = 0.0
+        m["release"] = w.now
+        await after(manual.STOP_S, "the stop")
+        m["hold2"] = await after(manual.HOLD_S, "the second centred hold")
+    finally:
+        task.cancel()
+        await asyncio.gather(task, return_exceptions=True)
 
 
 @dataclass
@@ -399,23 +443,22 @@ def test_offboard_from_the_ground_flies_the_square(flight):
     check_square(flight.log, flight.marks)
 
 
-@pytest.mark.timeout(900)
-def test_orbit_radius_speed_heading(flight):
-    """test_px4_user's check_orbit: 10 m (RADIUS_TOL) at 2 m/s (SPEED_TOL), clockwise over a full turn,
-    facing the centre (YAW_TOL)."""
-    check_orbit(flight.log, flight.marks)
+NATIVE_CHECKS = {
+    "orbit": check_orbit,                          # 10 m (RADIUS_TOL) at 2 m/s (SPEED_TOL), clockwise, facing in
+    "posctl_hold": check_centred_sticks_hold,      # centred sticks hold position (HOLD_DRIFT) and altitude
+    "posctl_forward": check_forward_stick,         # the forward stick: a steady velocity along the heading
+    "gps_off_lands": check_gps_failure_lands,      # GPS off in a 5 m hover: LAND, down within 5 m, disarmed
+    "motor_off_falls": check_motor_failure_falls,  # motor 1 off in a 5 m hover: down within 5 s, disarmed
+}
 
 
 @pytest.mark.timeout(900)
-def test_injected_gps_failure_lands(flight):
-    """test_px4_failures' check: GPS off in a 5 m hover: LAND, down without drifting over 5 m, disarmed."""
-    check_gps_failure_lands(flight.log, flight.marks)
-
-
-@pytest.mark.timeout(900)
-def test_injected_motor_failure_falls(flight):
-    """test_px4_failures' check: motor 1 off in a 5 m hover: on the ground within 5 s, disarmed."""
-    check_motor_failure_falls(flight.log, flight.marks)
+@pytest.mark.parametrize("check", NATIVE_CHECKS.values(), ids=NATIVE_CHECKS.keys())
+def test_flown_as_with_the_native_binding(flight, check):
+    """The orbit (test_px4_user's check_orbit), POSCTL's sticks (test_px4_manual's checks) and the injected
+    failures' reactions (test_px4_failures' checks), each judged on this flight's logged truth with the
+    tolerances the native tests state."""
+    check(flight.log, flight.marks)
 
 
 async def fetch_log(drone: System, name: str, size: int, out: Path) -> dict[str, object]:

@@ -112,6 +112,11 @@ def test_centred_sticks_hold(flight):
     first right after entering POSCTL from Hold, the second STOP_S after the stick is released: stopped), at
     ALT_TOL of 5 m."""
     m, log = flight
+    check_centred_sticks_hold(log, m)
+
+
+def check_centred_sticks_hold(log, m: dict[str, float]) -> None:
+    """The holds of the test above (marks "hold1", "hold2"; shared with tests/protocol/test_px4_grpc.py)."""
     for start in (m["hold1"], m["hold2"]):
         s = window(log, "/vehicle/state", start, start + HOLD_S)
         assert len(s["t"]) > 50
@@ -125,6 +130,11 @@ def test_forward_stick_is_a_forward_velocity(flight):
     its heading) by more than 1 m per second of its last 2 s, at a speed steady to 20% over them,
     along a track within TRACK_TOL of the heading, at ALT_TOL of 5 m; released, it stops (the second hold)."""
     m, log = flight
+    check_forward_stick(log, m)
+
+
+def check_forward_stick(log, m: dict[str, float]) -> None:
+    """The push of the test above (marks "push", "release"; shared with tests/protocol/test_px4_grpc.py)."""
     s = window(log, "/vehicle/state", m["push"], m["release"])
     yaw = float(s["yaw"][0])
     fwd = (s["x"] - s["x"][0]) * math.cos(yaw) + (s["y"] - s["y"][0]) * math.sin(yaw)
