@@ -153,6 +153,8 @@ def test_signed_client_controls_the_others_are_ignored(launch_vehicle, mavlink_c
     unsigned.send(lambda m: unsigned.conn.write(stale))
     time.sleep(ACK_WAIT)
     assert not signed.messages("COMMAND_ACK", sysid, replayed), "the replayed or too-old frame was answered"
+    # a HEARTBEAT sent after both (waited for: on a loaded machine none may have left within ACK_WAIT)
+    kit.wait_until(lambda: signed.messages("HEARTBEAT", sysid, replayed), 10, "a HEARTBEAT after the replay")
     assert _mode(signed, sysid) == GUIDED and {m.custom_mode for m in
                                                signed.messages("HEARTBEAT", sysid, replayed)} == {GUIDED}
 

@@ -100,11 +100,11 @@ def bridge():
     probe.bind(("127.0.0.1", 0))
     port = probe.getsockname()[1]
     probe.close()
-    b = MavlinkBridge(sim, [LinkSpec("udpin", "127.0.0.1", port)], clock=lambda: 500.0)
+    b = MavlinkBridge(sim.vehicle, [LinkSpec("udpin", "127.0.0.1", port)], clock=lambda: 500.0)
     client = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     client.bind(("127.0.0.1", 0))
     client.settimeout(5.0)
-    yield b, client, ("127.0.0.1", port)
+    yield b, sim, client, ("127.0.0.1", port)
     client.close()
     b.close()
 
@@ -112,7 +112,7 @@ def bridge():
 def test_a_datagram_ends_the_idle_and_is_answered_in_it(bridge):
     """A TIMESYNC request sent while the loop would sleep 30 s ends the sleep and is answered by a TIMESYNC
     (tc1 = simulated ns, ts1 echoed), though the bridge read its sockets this same wall-clock instant."""
-    b, client, address = bridge
+    b, _sim, client, address = bridge
     b.pump()                                  # reads now: its RECEIVE_PERIOD would skip the next read
     selector = selectors.DefaultSelector()
     idle = _idle_on(b, selector)
@@ -134,10 +134,10 @@ def test_the_wake_period_ends_at_the_next_telemetry_message_and_for_bulk_transfe
     """Default streams, all just sent at t = 0 (the fastest, 4 Hz, next due at 0.25 s): WAKE_PERIOD; 0.22 s
     later: 0.03 s (the wake sends them on time); ATTITUDE at 50 Hz: 20 ms at 1x, 2 ms at 10x; an FTP or log
     transfer running: at most ``PacedStreams.round_gap`` (its rate is kept)."""
-    b, _client, _address = bridge
+    b, sim, _client, _address = bridge
     b.streams.due(b.now_us())
     assert _wake_period(b, 1.0)() == pytest.approx(WAKE_PERIOD)
-    b.sim.run(0.22)
+    sim.run(0.22)
     assert _wake_period(b, 1.0)() == pytest.approx(0.03)
     assert _wake_period(b, 10.0)() == pytest.approx(0.003)
     b.streams.set_rate(mav.MAVLINK_MSG_ID_ATTITUDE, 50.0, now_us=b.now_us())
@@ -145,7 +145,7 @@ def test_the_wake_period_ends_at_the_next_telemetry_message_and_for_bulk_transfe
     assert _wake_period(b, 1.0)() == pytest.approx(0.02)
     assert _wake_period(b, 10.0)() == pytest.approx(0.002)
     b.streams.set_rate(mav.MAVLINK_MSG_ID_ATTITUDE, 0.0, now_us=b.now_us())
-    b.sim.run(0.25)
+    sim.run(0.25)
     b.streams.due(b.now_us())
     peer = next(iter(b.links[0].peers.values()), None)
     b.paced.start("transfer", peer, iter([]))
