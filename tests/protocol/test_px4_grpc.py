@@ -293,7 +293,8 @@ async def _fly(drone: System, w: Watch, m: dict[str, float], v: dict[str, object
     m["motor"] = w.now
     await drone.failure.inject(FailureUnit.SYSTEM_MOTOR, FailureType.OFF, 1)
     await until(lambda: not w.armed, "the fall and disarm", w)
-    await until(lambda: w.now > m["motor"] + 0.5 or w.truth is None, "0.5 s on the ground", w)
+    disarmed = w.now   # then 0.5 simulated s more, so the log's 10 Hz status has the disarm in the window
+    await until(lambda: w.now > disarmed + 0.5 or w.truth is None, "0.5 s on the ground", w)
     m["end"] = w.now
 
 
