@@ -259,12 +259,14 @@ class MavlinkBridge:
         self.params.pump()
         if self.paced:
             self.paced.pump(now, self.send, alive=lambda peer: peer.link.peers.get(peer.address) is peer)
-        if self.vehicle.tick % PREARM_CHECK_TICKS == 0:
-            armable = not self.vehicle.prearm_failures()   # cheaper than a snapshot, 40 times a second
+        vehicle = self.vehicle
+        tick = vehicle.tick   # read once a round: the round runs after every controller tick
+        if tick % PREARM_CHECK_TICKS == 0:
+            armable = not vehicle.prearm_failures()   # cheaper than a snapshot, 40 times a second
             if armable != self._armable:      # tell clients at once, not at the next SYS_STATUS
                 self._armable = armable
                 self.send_now(mav.MAVLINK_MSG_ID_SYS_STATUS)
-        due = self.streams.due(self.now_us())
+        due = self.streams.due(int(tick * 1_000_000 // vehicle.tick_rate))   # now_us() of this tick
         if due:
             ctx = self._context()
             for msg_id in due:
