@@ -154,6 +154,16 @@ def _sysid(opts: RunOptions) -> int:
     return opts.sysid
 
 
+def _close(members: list[_Member], shared) -> None:
+    """Close every vehicle's links and log, and the shared port (if any)."""
+    for m in members:
+        m.bridge.close()
+        if m.logger is not None:
+            m.logger.close()
+    if shared is not None:
+        shared.close()
+
+
 def _attach(sim, bridge) -> None:
     sim.observers.append(lambda _s: bridge.pump())
 
@@ -188,12 +198,7 @@ def run_swarm(opts: SwarmOptions, out=sys.stdout, ports_of: Callable[[int], tupl
             members.append(member)
             member.logger = holder["now"] = start_log(sim, vopts, sysid, bridge)
     except BaseException:
-        for m in members:
-            m.bridge.close()
-            if m.logger is not None:
-                m.logger.close()
-        if shared is not None:
-            shared.close()
+        _close(members, shared)
         raise
 
     def on_collision(c: Collision) -> None:
@@ -259,12 +264,7 @@ def run_swarm(opts: SwarmOptions, out=sys.stdout, ports_of: Callable[[int], tupl
         pass
     finally:
         signal.signal(signal.SIGTERM, previous)
-        for m in members:
-            m.bridge.close()
-            if m.logger is not None:
-                m.logger.close()
-        if shared is not None:
-            shared.close()
+        _close(members, shared)
     wall = time.monotonic() - wall0
     print(f"vfc: swarm stopped at t = {swarm.time:.1f} s ({swarm.time / max(wall, 1e-9):.1f}x real time), "
           f"{len(swarm.collisions)} collision(s)", file=out, flush=True)
