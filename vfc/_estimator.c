@@ -15,6 +15,11 @@
  *                                          = the vectors of Estimator._publish: ((p_e, p_n, p_u),
  *                                            (v_e, v_n, v_u), acc - (b_e, b_n, b_u), euler of att's
  *                                            quaternion, err_x^2 + err_y^2 of att)
+ *   update(est, readings, dt, estimate_class)
+ *                                          = Estimator.update(readings, dt), the whole tick, for the ticks
+ *                                            with an IMU sample and no GPS sample (more conditions at
+ *                                            py_update); None, and nothing changed, for the others
+ *                                                                            (vfc/estimator/estimator.py)
  *
  * The state stays in the Python objects (AttitudeFilter's and AxisKalman's slots): these functions read it
  * and write it back, so the Python classes remain the one definition of the filters and the reference the
@@ -41,12 +46,27 @@
 enum {
     A_QW, A_QX, A_QY, A_QZ, A_BX, A_BY, A_BZ, A_COMP_X, A_COMP_Y, A_ERR_X, A_ERR_Y, A_YAW_ERR, A_GRAVITY,
     A_GATE_SCALE, A_KI, A_KP, A_RATES, A_P, A_V, A_B, A_P00, A_P01, A_P02, A_P11, A_P12, A_P22, A_T_COV,
-    A_ACCEL_PSD, A_BIAS_PSD, A_COUNT
+    A_ACCEL_PSD, A_BIAS_PSD, A_MAG_ANGLE, A_MAG_WEIGHT,
+    /* Estimator */
+    A_INITIALISED, A_TIME, A_CONFIG, A_ATTITUDE, A_EAST, A_NORTH, A_UP, A_WATCH, A_LIVE, A_ACC_IN,
+    A_GAIN_SWITCH, A_COMP_UNTIL, A_GPS_VEL, A_HEADING_SET, A_ERR_LIMIT2, A_BARO_REF, A_ESTIMATE,
+    /* SensorReadings and SensorWatch (the same names), the samples */
+    A_IMU, A_BARO, A_GPS, A_MAG, A_FIX, A_GYRO, A_ACCEL, A_ALTITUDE, A_FIELD_GAUSS,
+    /* EstimatorConfig */
+    A_IMU_TIMEOUT, A_BARO_TIMEOUT, A_GPS_TIMEOUT, A_MAG_TIMEOUT, A_COAST_TIME, A_ATT_OK_TIME, A_BARO_STD,
+    /* NavEstimate, in its field order (A_RATES above is its fifth) */
+    A_POS, A_VEL, A_ACC, A_EULER, A_ATTITUDE_OK, A_ALTITUDE_OK, A_POSITION_OK,
+    A_COUNT
 };
 static const char *const attr_text[A_COUNT] = {
     "qw", "qx", "qy", "qz", "bx", "by", "bz", "comp_x", "comp_y", "err_x", "err_y", "yaw_err", "gravity",
     "gate_scale", "ki", "kp", "rates", "p", "v", "b", "P00", "P01", "P02", "P11", "P12", "P22", "t_cov",
-    "accel_psd", "bias_psd",
+    "accel_psd", "bias_psd", "mag_angle", "mag_weight",
+    "initialised", "time", "config", "attitude", "east", "north", "up", "watch", "_horizontal_live", "_acc_in",
+    "_gain_switch", "_comp_until", "_gps_vel", "_heading_set", "_err_limit2", "_baro_ref", "estimate",
+    "imu", "baro", "gps", "mag", "fix", "gyro", "accel", "altitude", "field_gauss",
+    "imu_timeout", "baro_timeout", "gps_timeout", "mag_timeout", "coast_time", "att_ok_time", "baro_std",
+    "pos", "vel", "acc", "euler", "attitude_ok", "altitude_ok", "position_ok",
 };
 static PyObject *attr[A_COUNT];
 
@@ -78,9 +98,10 @@ typedef struct {
     PyTypeObject *type;       /* a strong reference while cached */
     unsigned int version;     /* the class's tp_version_tag when the offsets were found */
     Py_ssize_t offset[A_COUNT];
+    int fill;                 /* a NavEstimate-like class make_estimate may fill slot by slot (see there) */
 } Layout;
 
-#define MAX_LAYOUTS 8
+#define MAX_LAYOUTS 16
 static Layout layouts[MAX_LAYOUTS];
 
 static void find_offsets(Layout *L, PyTypeObject *tp)
@@ -101,12 +122,22 @@ static void find_offsets(Layout *L, PyTypeObject *tp)
         }
         Py_DECREF(d);
     }
+    /* A dataclass whose generated __init__ only assigns its fields: no __post_init__, object's __new__. */
+    L->fill = tp->tp_new == PyBaseObject_Type.tp_new && tp->tp_alloc != NULL;
+    for (int i = A_POS; i <= A_POSITION_OK && L->fill; i++) L->fill = L->offset[i] >= 0;
+    L->fill = L->fill && L->offset[A_RATES] >= 0;
+    static const char *const need[2] = {"__dataclass_fields__", "__post_init__"};
+    for (int i = 0; i < 2 && L->fill; i++) {
+        PyObject *o = PyObject_GetAttrString((PyObject *)tp, need[i]);
+        if (o == NULL) PyErr_Clear();
+        L->fill = (o != NULL) == (i == 0);
+        Py_XDECREF(o);
+    }
 }
 
-/* The layout of obj's class, or NULL (then every attribute goes through getattr/setattr). */
-static const Layout *layout_of(PyObject *obj)
+/* The layout of instances of tp, or NULL (then every attribute goes through getattr/setattr). */
+static const Layout *layout_of_type(PyTypeObject *tp)
 {
-    PyTypeObject *tp = Py_TYPE(obj);
     Layout *free_slot = NULL;
     for (int i = 0; i < MAX_LAYOUTS; i++) {
         Layout *L = &layouts[i];
@@ -124,6 +155,35 @@ static const Layout *layout_of(PyObject *obj)
     Py_INCREF(tp);
     free_slot->type = tp;
     return free_slot;
+}
+
+/* The layout of obj's class, or NULL. */
+static const Layout *layout_of(PyObject *obj)
+{
+    return layout_of_type(Py_TYPE(obj));
+}
+
+/* The attribute's value (a new reference), or NULL with the exception getattr raises. */
+static PyObject *get_o(PyObject *obj, const Layout *L, int which)
+{
+    if (L != NULL && L->offset[which] >= 0) {
+        PyObject *o = *(PyObject **)((char *)obj + L->offset[which]);
+        if (o != NULL) {
+            Py_INCREF(o);
+            return o;
+        }
+    }
+    return PyObject_GetAttr(obj, attr[which]);
+}
+
+/* The attribute's truth value (0 or 1), or -1 with an exception. */
+static int get_truth(PyObject *obj, const Layout *L, int which)
+{
+    PyObject *o = get_o(obj, L, which);
+    if (o == NULL) return -1;
+    int rc = PyObject_IsTrue(o);
+    Py_DECREF(o);
+    return rc;
 }
 
 static int get_d(PyObject *obj, const Layout *L, int which, double *out)
@@ -372,35 +432,44 @@ static const int axis_attrs[10] = {A_P, A_V, A_B, A_P00, A_P01, A_P02, A_P11, A_
  * Module functions.
  */
 
+/* AxisKalman.propagate(now), .update(POSITION, z_pos, var_pos) and (with_vel) .update(VELOCITY, z_vel, var_vel)
+ * on the Python axis; its slots are written only when every step succeeded. */
+static int fuse_axis(PyObject *axis, double now, double z_pos, double var_pos, int with_vel, double z_vel,
+                     double var_vel)
+{
+    double v[10], qa, qb;
+    const Layout *L = layout_of(axis);
+    for (int i = 0; i < 10; i++) {
+        if (get_d(axis, L, axis_attrs[i], &v[i]) < 0) return -1;
+    }
+    if (get_d(axis, L, A_ACCEL_PSD, &qa) < 0 || get_d(axis, L, A_BIAS_PSD, &qb) < 0) return -1;
+    Axis A = {v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7], v[8], v[9]};
+    axis_propagate(&A, qa, qb, now);
+    if (axis_update(&A, 0, z_pos, var_pos) < 0 || (with_vel && axis_update(&A, 1, z_vel, var_vel) < 0)) {
+        return -1;
+    }
+    const double out[10] = {A.p, A.v, A.b, A.P00, A.P01, A.P02, A.P11, A.P12, A.P22, A.t_cov};
+    for (int i = 0; i < 10; i++) {
+        if (set_d(axis, L, axis_attrs[i], out[i]) < 0) return -1;
+    }
+    return 0;
+}
+
 static PyObject *py_fuse(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
 {
-    double now, z_pos, var_pos, z_vel = 0.0, var_vel, qa, qb, v[10];
+    double now, z_pos, var_pos, z_vel = 0.0, var_vel;
     if (nargs != 6) {
         PyErr_Format(PyExc_TypeError, "fuse() takes 6 arguments (axis, now, z_pos, var_pos, z_vel, var_vel), "
                      "%zd given", nargs);
         return NULL;
     }
-    PyObject *axis = args[0];
     const int with_vel = args[4] != Py_None;
     if (to_double(args[1], "now", &now) < 0 || to_double(args[2], "z_pos", &z_pos) < 0
         || to_double(args[3], "var_pos", &var_pos) < 0 || (with_vel && to_double(args[4], "z_vel", &z_vel) < 0)
         || to_double(args[5], "var_vel", &var_vel) < 0) {
         return NULL;
     }
-    const Layout *L = layout_of(axis);
-    for (int i = 0; i < 10; i++) {
-        if (get_d(axis, L, axis_attrs[i], &v[i]) < 0) return NULL;
-    }
-    if (get_d(axis, L, A_ACCEL_PSD, &qa) < 0 || get_d(axis, L, A_BIAS_PSD, &qb) < 0) return NULL;
-    Axis A = {v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7], v[8], v[9]};
-    axis_propagate(&A, qa, qb, now);
-    if (axis_update(&A, 0, z_pos, var_pos) < 0 || (with_vel && axis_update(&A, 1, z_vel, var_vel) < 0)) {
-        return NULL;
-    }
-    const double out[10] = {A.p, A.v, A.b, A.P00, A.P01, A.P02, A.P11, A.P12, A.P22, A.t_cov};
-    for (int i = 0; i < 10; i++) {
-        if (set_d(axis, L, axis_attrs[i], out[i]) < 0) return NULL;
-    }
+    if (fuse_axis(args[0], now, z_pos, var_pos, with_vel, z_vel, var_vel) < 0) return NULL;
     Py_RETURN_NONE;
 }
 
@@ -519,6 +588,221 @@ static PyObject *py_estimate_vectors(PyObject *module, PyObject *const *args, Py
     return out;
 }
 
+/* ---------------------------------------------------------------------------------------------------------
+ * Estimator.update for the ticks that need no Python code (the IMU-only ticks, and once aligned the ticks
+ * with a barometer and a magnetometer sample): see py_update.
+ */
+
+/* Python's float % (CPython's float_rem) for a non-zero w. */
+static double py_mod(double v, double w)
+{
+    double mod = fmod(v, w);
+    if (mod) {
+        if ((w < 0) != (mod < 0)) mod += w;
+    } else {
+        mod = copysign(0.0, w);
+    }
+    return mod;
+}
+
+/* sim.rotation.wrap_pi */
+static double wrap_pi(double angle)
+{
+    return py_mod(angle + Py_MATH_PI, 2.0 * Py_MATH_PI) - Py_MATH_PI;
+}
+
+/* AttitudeFilter.mag_update(field) with field_angle and sim.rotation.rotation_matrix, line by line. */
+static int mag_update(PyObject *att, PyObject *field_seq)
+{
+    double w, x, y, z, mag_angle, mag_weight, m[3];
+    const Layout *L = layout_of(att);
+    if (get_d(att, L, A_QW, &w) < 0 || get_d(att, L, A_QX, &x) < 0 || get_d(att, L, A_QY, &y) < 0
+        || get_d(att, L, A_QZ, &z) < 0 || get_d(att, L, A_MAG_ANGLE, &mag_angle) < 0
+        || get_d(att, L, A_MAG_WEIGHT, &mag_weight) < 0 || read3(field_seq, "field", m) < 0) {
+        return -1;
+    }
+    const double r00 = 1.0 - 2.0 * (y * y + z * z), r01 = 2.0 * (x * y - w * z), r02 = 2.0 * (x * z + w * y);
+    const double r10 = 2.0 * (x * y + w * z), r11 = 1.0 - 2.0 * (x * x + z * z), r12 = 2.0 * (y * z - w * x);
+    const double wx = r00 * m[0] + r01 * m[1] + r02 * m[2];
+    const double wy = r10 * m[0] + r11 * m[1] + r12 * m[2];
+    const double err = wx * wx + wy * wy <= 1e-18 ? 0.0 : wrap_pi(mag_angle - py_atan2(wy, wx));
+    return set_d(att, L, A_YAW_ERR, mag_weight * err);
+}
+
+/* A new NavEstimate of cls from its eight fields (new references, stolen even on failure). A class whose
+ * layout allows it (Layout.fill: a slotted dataclass without __post_init__, the generated __init__ only
+ * assigns) is allocated and its slots filled directly, as its __init__ would; any other is called. */
+static PyObject *make_estimate(PyObject *cls, PyObject **items)
+{
+    static const int order[8] = {A_POS, A_VEL, A_ACC, A_EULER, A_RATES, A_ATTITUDE_OK, A_ALTITUDE_OK,
+                                 A_POSITION_OK};
+    PyObject *obj = NULL;
+    for (int i = 0; i < 8; i++) {
+        if (items[i] == NULL) goto done;
+    }
+    const Layout *L = PyType_Check(cls) ? layout_of_type((PyTypeObject *)cls) : NULL;
+    if (L != NULL && L->fill) {
+        PyTypeObject *tp = (PyTypeObject *)cls;
+        obj = tp->tp_alloc(tp, 0);
+        if (obj == NULL) goto done;
+        for (int i = 0; i < 8; i++) {
+            *(PyObject **)((char *)obj + L->offset[order[i]]) = items[i];
+            items[i] = NULL;
+        }
+    } else {
+        obj = PyObject_Vectorcall(cls, items, 8, NULL);
+    }
+done:
+    for (int i = 0; i < 8; i++) Py_XDECREF(items[i]);
+    return obj;
+}
+
+enum { H_IMU, H_BARO, H_GPS, H_MAG, H_CONFIG, H_ATT, H_UP, H_EAST, H_NORTH, H_WATCH, H_BARO_REF, H_GYRO,
+       H_ACCEL, H_FIELD, H_ACC_IN, H_COUNT };
+
+/* Estimator.update(readings, dt) (vfc/estimator/estimator.py), the whole tick, for the ticks it can take:
+ * an IMU sample, no GPS sample, the alignment not ending this tick; a barometer sample only once aligned,
+ * referenced and fresh; a magnetometer sample only once the heading is set. Returns the new estimate (and
+ * has set est.estimate), or None, having read but changed nothing, for a tick Estimator.update must take. */
+static PyObject *py_update(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+{
+    PyObject *h[H_COUNT] = {NULL};
+    PyObject *result = NULL;
+    double dt;
+    if (nargs != 4) {
+        PyErr_Format(PyExc_TypeError, "update() takes 4 arguments (est, readings, dt, estimate_class), %zd given",
+                     nargs);
+        return NULL;
+    }
+    PyObject *est = args[0], *readings = args[1], *cls = args[3];
+    if (to_double(args[2], "dt", &dt) < 0) return NULL;
+    if (!(dt > 0.0)) Py_RETURN_NONE;   /* Estimator.update raises */
+    const Layout *LE = layout_of(est);
+    const int initialised = get_truth(est, LE, A_INITIALISED);
+    if (initialised <= 0) {
+        if (initialised < 0) return NULL;
+        Py_RETURN_NONE;                /* the first IMU sample resets: Python */
+    }
+    const Layout *LR = layout_of(readings);
+    if ((h[H_IMU] = get_o(readings, LR, A_IMU)) == NULL || (h[H_GPS] = get_o(readings, LR, A_GPS)) == NULL
+        || (h[H_BARO] = get_o(readings, LR, A_BARO)) == NULL || (h[H_MAG] = get_o(readings, LR, A_MAG)) == NULL) {
+        goto done;
+    }
+    PyObject *imu = h[H_IMU], *baro = h[H_BARO], *mag = h[H_MAG];
+    if (imu == Py_None || h[H_GPS] != Py_None) goto decline;
+    double time, gain_switch, comp_until, err_limit2;
+    if (get_d(est, LE, A_TIME, &time) < 0 || get_d(est, LE, A_GAIN_SWITCH, &gain_switch) < 0
+        || get_d(est, LE, A_COMP_UNTIL, &comp_until) < 0 || get_d(est, LE, A_ERR_LIMIT2, &err_limit2) < 0) {
+        goto done;
+    }
+    const double t = time + dt;
+    if (t >= gain_switch) goto decline;   /* finish_alignment */
+    const int live = get_truth(est, LE, A_LIVE), heading_set = get_truth(est, LE, A_HEADING_SET);
+    if (live < 0 || heading_set < 0) goto done;
+    if (mag != Py_None && !heading_set) goto decline;   /* align_heading */
+    if ((h[H_CONFIG] = get_o(est, LE, A_CONFIG)) == NULL || (h[H_WATCH] = get_o(est, LE, A_WATCH)) == NULL
+        || (h[H_BARO_REF] = get_o(est, LE, A_BARO_REF)) == NULL || (h[H_ATT] = get_o(est, LE, A_ATTITUDE)) == NULL
+        || (h[H_UP] = get_o(est, LE, A_UP)) == NULL || (h[H_EAST] = get_o(est, LE, A_EAST)) == NULL
+        || (h[H_NORTH] = get_o(est, LE, A_NORTH)) == NULL) {
+        goto done;
+    }
+    PyObject *config = h[H_CONFIG], *watch = h[H_WATCH], *att = h[H_ATT], *up = h[H_UP], *east = h[H_EAST],
+             *north = h[H_NORTH];
+    const Layout *LC = layout_of(config), *LW = layout_of(watch);
+    double gravity, imu_timeout, baro_timeout, gps_timeout, mag_timeout, coast_time, att_ok_time, baro_std;
+    double w_baro, w_fix, w_mag, baro_ref = 0.0, altitude = 0.0;
+    if (get_d(config, LC, A_GRAVITY, &gravity) < 0 || get_d(config, LC, A_IMU_TIMEOUT, &imu_timeout) < 0
+        || get_d(config, LC, A_BARO_TIMEOUT, &baro_timeout) < 0 || get_d(config, LC, A_GPS_TIMEOUT, &gps_timeout) < 0
+        || get_d(config, LC, A_MAG_TIMEOUT, &mag_timeout) < 0 || get_d(config, LC, A_COAST_TIME, &coast_time) < 0
+        || get_d(config, LC, A_ATT_OK_TIME, &att_ok_time) < 0 || get_d(config, LC, A_BARO_STD, &baro_std) < 0
+        || get_d(watch, LW, A_BARO, &w_baro) < 0 || get_d(watch, LW, A_FIX, &w_fix) < 0) {
+        goto done;
+    }
+    if (get_d(watch, LW, A_MAG, &w_mag) < 0) goto done;
+    const int have_ref = h[H_BARO_REF] != Py_None;
+    if (have_ref && to_double(h[H_BARO_REF], "_baro_ref", &baro_ref) < 0) goto done;
+    if (baro != Py_None) {
+        /* aligning (zeroing, ZUPT), the first sample or the first after an outage (re-referencing): Python */
+        if (gain_switch != Py_HUGE_VAL || !have_ref || t - w_baro > baro_timeout) goto decline;
+        if (get_d(baro, layout_of(baro), A_ALTITUDE, &altitude) < 0) goto done;
+    }
+    const Layout *LI = layout_of(imu);
+    if ((h[H_GYRO] = get_o(imu, LI, A_GYRO)) == NULL || (h[H_ACCEL] = get_o(imu, LI, A_ACCEL)) == NULL) goto done;
+    if (mag != Py_None && (h[H_FIELD] = get_o(mag, layout_of(mag), A_FIELD_GAUSS)) == NULL) goto done;
+
+    /* The tick, in Estimator.update's order. */
+    double fw[3];
+    if (set_d(est, LE, A_TIME, t) < 0 || mahony(att, h[H_GYRO], h[H_ACCEL], dt, fw) < 0) goto done;
+    const double az = fw[2] - gravity;
+    if (axis_predict(up, az, dt) < 0 || (live && (axis_predict(east, fw[0], dt) < 0
+                                                  || axis_predict(north, fw[1], dt) < 0))) {
+        goto done;
+    }
+    if ((h[H_ACC_IN] = tuple3(fw[0], fw[1], az)) == NULL || set_o(est, LE, A_ACC_IN, h[H_ACC_IN]) < 0
+        || set_d(watch, LW, A_IMU, t) < 0) {
+        goto done;
+    }
+    const Layout *LA = layout_of(att);
+    if (t > comp_until && (set_d(att, LA, A_COMP_X, 0.0) < 0 || set_d(att, LA, A_COMP_Y, 0.0) < 0
+                           || set_d(est, LE, A_COMP_UNTIL, Py_HUGE_VAL) < 0)) {
+        goto done;
+    }
+    if (baro != Py_None) {   /* _baro_update: no zeroing, no re-referencing (declined above) */
+        w_baro = t;
+        if (set_d(watch, LW, A_BARO, t) < 0
+            || fuse_axis(up, t, altitude - baro_ref, pow(baro_std, 2.0), 0, 0.0, 0.0) < 0) {
+            goto done;
+        }
+    }
+    if (t - w_fix > gps_timeout) {   /* _gps_lost */
+        if (set_o(est, LE, A_GPS_VEL, Py_None) < 0) goto done;
+        if (live && t - w_fix > coast_time) {
+            if (set_o(est, LE, A_LIVE, Py_False) < 0 || set_d(east, layout_of(east), A_V, 0.0) < 0
+                || set_d(north, layout_of(north), A_V, 0.0) < 0) {
+                goto done;
+            }
+        }
+    }
+    if (mag != Py_None) {
+        if (set_d(watch, LW, A_MAG, t) < 0 || mag_update(att, h[H_FIELD]) < 0) goto done;
+    } else {
+        double yaw_err;
+        if (get_d(att, LA, A_YAW_ERR, &yaw_err) < 0) goto done;
+        if (yaw_err != 0.0 && t - w_mag > mag_timeout && set_d(att, LA, A_YAW_ERR, 0.0) < 0) goto done;
+    }
+
+    /* _publish */
+    double p[3], v[3], b[3], w, x, y, z, ex, ey;
+    PyObject *axes[3] = {east, north, up};
+    for (int i = 0; i < 3; i++) {
+        const Layout *L = layout_of(axes[i]);
+        if (get_d(axes[i], L, A_P, &p[i]) < 0 || get_d(axes[i], L, A_V, &v[i]) < 0
+            || get_d(axes[i], L, A_B, &b[i]) < 0) {
+            goto done;
+        }
+    }
+    if (get_d(att, LA, A_QW, &w) < 0 || get_d(att, LA, A_QX, &x) < 0 || get_d(att, LA, A_QY, &y) < 0
+        || get_d(att, LA, A_QZ, &z) < 0 || get_d(att, LA, A_ERR_X, &ex) < 0 || get_d(att, LA, A_ERR_Y, &ey) < 0) {
+        goto done;
+    }
+    const double err2 = ex * ex + ey * ey;
+    const int attitude_ok = heading_set && t >= att_ok_time && t - t <= imu_timeout && err2 < err_limit2;
+    const int altitude_ok = have_ref && t - w_baro <= baro_timeout;
+    const int position_ok = t - w_fix <= gps_timeout;
+    PyObject *items[8] = {tuple3(p[0], p[1], p[2]), tuple3(v[0], v[1], v[2]),
+                          tuple3(fw[0] - b[0], fw[1] - b[1], az - b[2]), euler_tuple(w, x, y, z),
+                          get_o(att, LA, A_RATES), PyBool_FromLong(attitude_ok), PyBool_FromLong(altitude_ok),
+                          PyBool_FromLong(position_ok)};
+    result = make_estimate(cls, items);
+    if (result != NULL && set_o(est, LE, A_ESTIMATE, result) < 0) Py_CLEAR(result);
+    goto done;
+decline:
+    result = Py_NewRef(Py_None);
+done:
+    for (int i = 0; i < H_COUNT; i++) Py_XDECREF(h[i]);
+    return result;
+}
+
 static PyMethodDef module_methods[] = {
     {"mahony_update", (PyCFunction)(void (*)(void))py_mahony_update, METH_FASTCALL,
      "mahony_update(att, gyro, accel, dt) -> (fwx, fwy, fwz)\n\n"
@@ -533,6 +817,10 @@ static PyMethodDef module_methods[] = {
      "estimate_vectors(east, north, up, att, acc) -> (pos, vel, acc - bias, euler, err_x^2 + err_y^2)\n\n"
      "The vectors of Estimator._publish from the three axes, the attitude filter and the last world-frame\n"
      "kinematic acceleration."},
+    {"update", (PyCFunction)(void (*)(void))py_update, METH_FASTCALL,
+     "update(est, readings, dt, estimate_class) -> estimate or None\n\n"
+     "Estimator.update(readings, dt) on the Estimator est, the whole tick in C, for the ticks it can take\n"
+     "(an IMU sample and no GPS sample; see vfc.estimator.fastpath); None, nothing changed, for the others."},
     {"fuse", (PyCFunction)(void (*)(void))py_fuse, METH_FASTCALL,
      "fuse(axis, now, z_pos, var_pos, z_vel, var_vel) -> None\n\n"
      "AxisKalman.propagate(now), .update(POSITION, z_pos, var_pos) and, unless z_vel is None,\n"

@@ -2,8 +2,11 @@
 
 from collections.abc import Sequence
 
+from sim.sensors import SensorReadings
 from vfc.estimator.attitude import AttitudeFilter
+from vfc.estimator.estimator import Estimator
 from vfc.estimator.kalman import AxisKalman
+from vfc.types import NavEstimate
 
 Vec3 = tuple[float, float, float]
 
@@ -15,3 +18,5 @@ def estimate_vectors(east: AxisKalman, north: AxisKalman, up: AxisKalman, att: A
                      acc: Sequence[float], /) -> tuple[Vec3, Vec3, Vec3, Vec3, float]: ...
 def fuse(axis: AxisKalman, now: float, z_pos: float, var_pos: float, z_vel: float | None, var_vel: float,
          /) -> None: ...
+def update(est: Estimator, readings: SensorReadings, dt: float, estimate_class: type[NavEstimate],
+           /) -> NavEstimate | None: ...

@@ -111,6 +111,10 @@ class Estimator:
     the sum of the ``dt`` given since the reset.
     """
 
+    __slots__ = ("_acc_in", "_baro_ref", "_baro_zero", "_comp_until", "_err_limit2", "_gain_switch", "_gps_height_ref",
+                 "_gps_vel", "_heading_set", "_horizontal_live", "_ltp", "attitude", "config", "east", "estimate",
+                 "home", "initialised", "north", "time", "up", "use_fastpath", "watch")
+
     def __init__(self, home: Home, config: EstimatorConfig = DEFAULT_CONFIG) -> None:
         if not isinstance(config, EstimatorConfig):
             raise TypeError(f"config must be an EstimatorConfig, got {type(config).__name__}")
@@ -196,6 +200,11 @@ class Estimator:
 
         Before the first IMU sample there is nothing to estimate: the default estimate, all flags false.
         """
+        if _fast is not None and self.use_fastpath:
+            # Most ticks whole in one C call (vfc.estimator.fastpath); None: this tick is the code below's.
+            est = _fast.update(self, readings, dt, NavEstimate)
+            if est is not None:
+                return est
         if not self.initialised:
             if readings.imu is not None:
                 self.reset(readings)
