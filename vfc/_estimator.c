@@ -658,7 +658,7 @@ done:
 }
 
 enum { H_IMU, H_BARO, H_GPS, H_MAG, H_CONFIG, H_ATT, H_UP, H_EAST, H_NORTH, H_WATCH, H_BARO_REF, H_GYRO,
-       H_ACCEL, H_FIELD, H_ACC_IN, H_COUNT };
+       H_ACCEL, H_FIELD, H_ACC_IN, H_T, H_COUNT };
 
 /* Estimator.update(readings, dt) (vfc/estimator/estimator.py), the whole tick, for the ticks it can take:
  * an IMU sample, no GPS sample, the alignment not ending this tick; a barometer sample only once aligned,
@@ -732,14 +732,17 @@ static PyObject *py_update(PyObject *module, PyObject *const *args, Py_ssize_t n
 
     /* The tick, in Estimator.update's order. */
     double fw[3];
-    if (set_d(est, LE, A_TIME, t) < 0 || mahony(att, h[H_GYRO], h[H_ACCEL], dt, fw) < 0) goto done;
+    if ((h[H_T] = PyFloat_FromDouble(t)) == NULL || set_o(est, LE, A_TIME, h[H_T]) < 0
+        || mahony(att, h[H_GYRO], h[H_ACCEL], dt, fw) < 0) {
+        goto done;
+    }
     const double az = fw[2] - gravity;
     if (axis_predict(up, az, dt) < 0 || (live && (axis_predict(east, fw[0], dt) < 0
                                                   || axis_predict(north, fw[1], dt) < 0))) {
         goto done;
     }
     if ((h[H_ACC_IN] = tuple3(fw[0], fw[1], az)) == NULL || set_o(est, LE, A_ACC_IN, h[H_ACC_IN]) < 0
-        || set_d(watch, LW, A_IMU, t) < 0) {
+        || set_o(watch, LW, A_IMU, h[H_T]) < 0) {
         goto done;
     }
     const Layout *LA = layout_of(att);
@@ -749,7 +752,7 @@ static PyObject *py_update(PyObject *module, PyObject *const *args, Py_ssize_t n
     }
     if (baro != Py_None) {   /* _baro_update: no zeroing, no re-referencing (declined above) */
         w_baro = t;
-        if (set_d(watch, LW, A_BARO, t) < 0
+        if (set_o(watch, LW, A_BARO, h[H_T]) < 0
             || fuse_axis(up, t, altitude - baro_ref, pow(baro_std, 2.0), 0, 0.0, 0.0) < 0) {
             goto done;
         }
@@ -764,33 +767,42 @@ static PyObject *py_update(PyObject *module, PyObject *const *args, Py_ssize_t n
         }
     }
     if (mag != Py_None) {
-        if (set_d(watch, LW, A_MAG, t) < 0 || mag_update(att, h[H_FIELD]) < 0) goto done;
+        if (set_o(watch, LW, A_MAG, h[H_T]) < 0 || mag_update(att, h[H_FIELD]) < 0) goto done;
     } else {
         double yaw_err;
         if (get_d(att, LA, A_YAW_ERR, &yaw_err) < 0) goto done;
         if (yaw_err != 0.0 && t - w_mag > mag_timeout && set_d(att, LA, A_YAW_ERR, 0.0) < 0) goto done;
     }
 
-    /* _publish */
-    double p[3], v[3], b[3], w, x, y, z, ex, ey;
-    PyObject *axes[3] = {east, north, up};
-    for (int i = 0; i < 3; i++) {
-        const Layout *L = layout_of(axes[i]);
-        if (get_d(axes[i], L, A_P, &p[i]) < 0 || get_d(axes[i], L, A_V, &v[i]) < 0
-            || get_d(axes[i], L, A_B, &b[i]) < 0) {
-            goto done;
-        }
-    }
+    /* _publish: pos and vel hold the axes' own float objects, as the Python tuples do */
+    double b[3], w, x, y, z, ex, ey;
     if (get_d(att, LA, A_QW, &w) < 0 || get_d(att, LA, A_QX, &x) < 0 || get_d(att, LA, A_QY, &y) < 0
         || get_d(att, LA, A_QZ, &z) < 0 || get_d(att, LA, A_ERR_X, &ex) < 0 || get_d(att, LA, A_ERR_Y, &ey) < 0) {
         goto done;
+    }
+    PyObject *axes[3] = {east, north, up};
+    PyObject *pos = PyTuple_New(3), *vel = PyTuple_New(3);
+    if (pos == NULL || vel == NULL) {
+        Py_XDECREF(pos);
+        Py_XDECREF(vel);
+        goto done;
+    }
+    for (int i = 0; i < 3; i++) {
+        const Layout *L = layout_of(axes[i]);
+        PyObject *pi = get_o(axes[i], L, A_P), *vi = pi == NULL ? NULL : get_o(axes[i], L, A_V);
+        if (pi != NULL) PyTuple_SET_ITEM(pos, i, pi);
+        if (vi != NULL) PyTuple_SET_ITEM(vel, i, vi);
+        if (vi == NULL || get_d(axes[i], L, A_B, &b[i]) < 0) {
+            Py_DECREF(pos);
+            Py_DECREF(vel);
+            goto done;
+        }
     }
     const double err2 = ex * ex + ey * ey;
     const int attitude_ok = heading_set && t >= att_ok_time && t - t <= imu_timeout && err2 < err_limit2;
     const int altitude_ok = have_ref && t - w_baro <= baro_timeout;
     const int position_ok = t - w_fix <= gps_timeout;
-    PyObject *items[8] = {tuple3(p[0], p[1], p[2]), tuple3(v[0], v[1], v[2]),
-                          tuple3(fw[0] - b[0], fw[1] - b[1], az - b[2]), euler_tuple(w, x, y, z),
+    PyObject *items[8] = {pos, vel, tuple3(fw[0] - b[0], fw[1] - b[1], az - b[2]), euler_tuple(w, x, y, z),
                           get_o(att, LA, A_RATES), PyBool_FromLong(attitude_ok), PyBool_FromLong(altitude_ok),
                           PyBool_FromLong(position_ok)};
     result = make_estimate(cls, items);
