@@ -2,7 +2,8 @@
 
 ``imu_step`` runs ``AttitudeFilter.update`` and the three ``AxisKalman.predict`` in the Python code's
 operation order on the Python objects' own state, ``fuse`` an axis's propagate and measurement updates,
-``estimate_vectors`` the vectors of the published estimate, and ``euler_from_quat`` is ``sim.rotation``'s. The
+``estimate_vectors`` the vectors of the published estimate, ``euler_from_quat`` is ``sim.rotation``'s, and
+``update`` is ``Estimator.update`` whole for the ticks it takes (None, nothing changed, for the others). The
 comparisons here are exact (``==`` on every float, no tolerance): on random states and samples, including
 the accelerometer gate closed and open, and on the recorded sensor readings of a flown mission with a GPS
 outage. A closed-loop flight on the fast path is the Python one bit for bit.
@@ -26,7 +27,7 @@ from vfc.estimator.attitude import AttitudeFilter
 from vfc.estimator.estimator import Estimator
 from vfc.estimator.kalman import POSITION, VELOCITY, AxisKalman
 from vfc.sitl import SimConfig, Simulation
-from vfc.types import Mode
+from vfc.types import Mode, NavEstimate
 
 _c = fastpath.compiled
 needs_c = pytest.mark.skipif(_c is None, reason="the compiled estimator path vfc._estimator is not built")
@@ -294,3 +295,62 @@ def test_closed_loop_flight_is_the_same_on_the_fast_path(recorded) -> None:
     assert len(fast) == len(slow) > 400
     for i, (a, b) in enumerate(zip(fast, slow)):
         assert a == b, f"sample {i} ({0.05 * i:.2f} s)"
+
+
+def _estimator_state(est: Estimator) -> tuple:
+    """Every value the estimator holds, its filters' slots included (floats compared with ==)."""
+    own = tuple(getattr(est, name) for name in Estimator.__slots__
+                if name not in ("attitude", "east", "north", "up", "watch", "estimate", "_ltp", "use_fastpath"))
+    return (own, est.estimate, _state(est.attitude, ATT_SLOTS),
+            *(_state(getattr(est, a), AXIS_SLOTS) for a in ("east", "north", "up")),
+            _state(est.watch, ("baro", "fix", "imu", "mag")))
+
+
+@needs_c
+def test_update_takes_whole_ticks_or_declines_them_untouched(recorded) -> None:
+    """``vfc._estimator.update`` on the recorded readings, beside the Python estimator: on the ticks it takes
+    the estimate and every state value equal (==) the Python update's; on the ticks it declines (None) it
+    changed nothing, and the Python update then runs. It takes every IMU-only tick, the barometer-and-
+    magnetometer ticks once aligned (the alignment ends at tick 800), no tick with a GPS sample."""
+    _, readings = recorded
+    c_est, py_est = Estimator(SimConfig().home), Estimator(SimConfig().home)
+    py_est.use_fastpath = False
+    dt = 1.0 / 400.0
+    taken: dict[str, list[int]] = {}
+    declined_baro_mag = []
+    for i, r in enumerate(readings):
+        if i == 800:
+            c_est.finish_alignment()
+            py_est.finish_alignment()
+        before = _estimator_state(c_est)
+        got = _c.update(c_est, r, dt, NavEstimate)
+        want = py_est.update(r, dt)
+        kind = "no imu" if r.imu is None else "gps" if r.gps is not None else (
+            "baro+mag" if r.baro is not None and r.mag is not None else "imu only" if r.baro is None
+            and r.mag is None else "other")
+        taken.setdefault(kind, [0, 0])[got is None] += 1
+        if got is None and kind == "baro+mag":
+            declined_baro_mag.append(i)
+        if got is None:
+            assert _estimator_state(c_est) == before, f"tick {i}: declined but changed the estimator"
+            c_est.use_fastpath = False
+            got = c_est.update(r, dt)
+            c_est.use_fastpath = True
+        assert got == want, f"tick {i}: {got} != {want}"
+        assert _estimator_state(c_est) == _estimator_state(py_est), f"tick {i}"
+    assert taken["gps"][0] == 0 and taken.get("no imu", [0, 0])[0] == 0, taken
+    assert taken["imu only"][1] == 0 and taken["imu only"][0] > 7000, taken
+    assert taken["baro+mag"][0] > 800 and max(declined_baro_mag) < 800, taken   # declined while aligning only
+
+
+@needs_c
+def test_update_declines_a_zero_dt_and_an_uninitialised_estimator() -> None:
+    """dt <= 0 and an estimator not yet reset are Estimator.update's: None, so it raises or resets."""
+    est = Estimator(SimConfig().home)
+    sim = Simulation(SimConfig(seed=2))
+    r = sim.sensors.sample(sim.quad, 0, sim.base_rate)
+    assert _c.update(est, r, 0.0025, NavEstimate) is None and not est.initialised
+    est.update(r, 0.0025)
+    assert _c.update(est, r, 0.0, NavEstimate) is None
+    with pytest.raises(ValueError, match="dt must be > 0 s"):
+        est.update(r, 0.0)
