@@ -11,6 +11,19 @@ in plain Python; a 15-state EKF's covariance alone costs a hundred times that):
   velocity. The prediction runs at the IMU rate with scalar math; the covariance is advanced only when a
   GPS (10 Hz) or barometer (50 Hz) sample arrives, over the whole interval, exactly. GPS latency ignored.
 
+Cost per 400 Hz tick, and why the prediction is not down-sampled: ArduPilot's EKF3 runs its state and
+covariance prediction at about 80 Hz on IMU delta angles and velocities accumulated over several loop
+frames (AP_NavEKF3_core.h: EKF_TARGET_DT = 0.012 s; AP_NavEKF3_core.cpp setup_core: dtEkfAvg =
+MAX(1 / loop rate, EKF_TARGET_DT), "Non-IMU data coming in faster is downsampled") and gives the controller
+an estimate at the IMU rate from an output predictor that integrates each frame's delta angle and velocity
+(calcOutputStates); PX4's EKF2 does the same (EKF/imu_down_sampler; EKF2_PREDICT_US, 10000 us by default
+in src/modules/ekf2/module.yaml). What that saves there is the 24-state covariance prediction. Here the
+covariances are already off the per-tick path (the axes' ``propagate`` runs only when a measurement
+arrives, exactly over the interval), and what runs per tick (one Mahony quaternion step and three scalar
+state predictions) is what an output predictor would itself have to run: down-sampling would save nothing
+and change the flight. The per-tick cost was the Python around the filters; ``vfc.estimator.fastpath``
+runs most ticks whole in one C call.
+
 Origins: positions are ENU metres from ``home`` (the boot home, the local origin). Horizontal position is
 the GPS fix mapped into home's tangent plane (``sim.geodesy``), so the estimate inherits the receiver's
 slowly wandering error. Height is barometric, zeroed at the reset (the vehicle is then ``height`` above
