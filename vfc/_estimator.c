@@ -17,8 +17,10 @@
  *                                            quaternion, err_x^2 + err_y^2 of att)
  *   update(est, readings, dt, estimate_class)
  *                                          = Estimator.update(readings, dt), the whole tick, for the ticks
- *                                            with an IMU sample and no GPS sample (more conditions at
- *                                            py_update); None, and nothing changed, for the others
+ *                                            it can take (the conditions at py_update); None, and nothing
+ *                                            changed, for the others
+ *   constants(gps_height_tau, wgs84_a, wgs84_e2, fix_3d)
+ *                                          = the Python constants update's GPS tick uses
  *                                                                            (vfc/estimator/estimator.py)
  *
  * The state stays in the Python objects (AttitudeFilter's and AxisKalman's slots): these functions read it
@@ -56,6 +58,9 @@ enum {
     A_IMU_TIMEOUT, A_BARO_TIMEOUT, A_GPS_TIMEOUT, A_MAG_TIMEOUT, A_COAST_TIME, A_ATT_OK_TIME, A_BARO_STD,
     /* NavEstimate, in its field order (A_RATES above is its fifth) */
     A_POS, A_VEL, A_ACC, A_EULER, A_ATTITUDE_OK, A_ALTITUDE_OK, A_POSITION_OK,
+    /* the GPS tick: Estimator, LocalTangentPlane, GpsSample, EstimatorConfig */
+    A_LTP, A_GPS_HEIGHT_REF, A_LTP_C, A_LTP_O, A_LAT_DEG, A_LON_DEG, A_ALT_M, A_VELOCITY, A_EPH, A_EPV,
+    A_FIX_TYPE, A_GPS_VEL_STD, A_ACCEL_COMP,
     A_COUNT
 };
 static const char *const attr_text[A_COUNT] = {
@@ -67,6 +72,8 @@ static const char *const attr_text[A_COUNT] = {
     "imu", "baro", "gps", "mag", "fix", "gyro", "accel", "altitude", "field_gauss",
     "imu_timeout", "baro_timeout", "gps_timeout", "mag_timeout", "coast_time", "att_ok_time", "baro_std",
     "pos", "vel", "acc", "euler", "attitude_ok", "altitude_ok", "position_ok",
+    "_ltp", "_gps_height_ref", "_c", "_o", "lat_deg", "lon_deg", "alt_m", "velocity", "eph", "epv",
+    "fix_type", "gps_vel_std", "accel_comp",
 };
 static PyObject *attr[A_COUNT];
 
@@ -589,8 +596,8 @@ static PyObject *py_estimate_vectors(PyObject *module, PyObject *const *args, Py
 }
 
 /* ---------------------------------------------------------------------------------------------------------
- * Estimator.update for the ticks that need no Python code (the IMU-only ticks, and once aligned the ticks
- * with a barometer and a magnetometer sample): see py_update.
+ * Estimator.update for the ticks that need no Python code (all but the alignment's and a few rare ones):
+ * see py_update.
  */
 
 /* Python's float % (CPython's float_rem) for a non-zero w. */
@@ -657,13 +664,82 @@ done:
     return obj;
 }
 
+/* The constants of the GPS tick, from the Python modules that define them (set by constants(); until then
+ * update declines every tick with a GPS sample). */
+static struct {
+    int set;
+    double gps_height_tau;   /* vfc.estimator.estimator.GPS_HEIGHT_TAU */
+    double wgs84_a, wgs84_e2;   /* sim.geodesy.WGS84_A, WGS84_E2 */
+    PyObject *fix_3d;        /* sim.sensors.GpsFix.FIX_3D */
+} K;
+
+/* libm's sin and cos called one by one as Python's math module does (GCC would otherwise merge a sin and a
+ * cos of the same angle into one sincos call, which need not round alike). */
+static double (*volatile libm_sin)(double) = sin;
+static double (*volatile libm_cos)(double) = cos;
+
+/* Exactly n real numbers from a tuple (anything else: -1, an exception naming it). */
+static int read_tuple(PyObject *t, Py_ssize_t n, const char *name, double *out)
+{
+    if (!PyTuple_Check(t) || PyTuple_GET_SIZE(t) != n) {
+        PyErr_Format(PyExc_TypeError, "%s must be a tuple of %zd numbers, not %.100s", name, n, Py_TYPE(t)->tp_name);
+        return -1;
+    }
+    for (Py_ssize_t i = 0; i < n; i++) {
+        if (to_double(PyTuple_GET_ITEM(t, i), name, &out[i]) < 0) return -1;
+    }
+    return 0;
+}
+
+/* LocalTangentPlane.enu_from_geodetic with sim.geodesy.geodetic_to_ecef, line by line: c = ltp._c
+ * (sin lat, cos lat, sin lon, cos lon of home), o = ltp._o (home in ECEF). */
+static void enu_from_geodetic(const double *c, const double *o, double lat_deg, double lon_deg, double alt,
+                              double *enu)
+{
+    const double deg = Py_MATH_PI / 180.0;   /* math.radians */
+    const double lat = lat_deg * deg, lon = lon_deg * deg;
+    const double slat = libm_sin(lat), clat = libm_cos(lat);
+    const double n = K.wgs84_a / sqrt(1.0 - K.wgs84_e2 * slat * slat);
+    const double r = (n + alt) * clat;
+    const double x = r * libm_cos(lon), y = r * libm_sin(lon), z = (n * (1.0 - K.wgs84_e2) + alt) * slat;
+    const double dx = x - o[0], dy = y - o[1], dz = z - o[2];
+    const double t = c[3] * dx + c[2] * dy;
+    enu[0] = -c[2] * dx + c[3] * dy;
+    enu[1] = -c[0] * t + c[1] * dz;
+    enu[2] = c[1] * t + c[0] * dz;
+}
+
+static PyObject *py_constants(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+{
+    double tau, a, e2;
+    if (nargs != 4) {
+        PyErr_Format(PyExc_TypeError, "constants() takes 4 arguments (gps_height_tau, wgs84_a, wgs84_e2, "
+                     "fix_3d), %zd given", nargs);
+        return NULL;
+    }
+    if (to_double(args[0], "gps_height_tau", &tau) < 0 || to_double(args[1], "wgs84_a", &a) < 0
+        || to_double(args[2], "wgs84_e2", &e2) < 0) {
+        return NULL;
+    }
+    Py_INCREF(args[3]);
+    Py_XSETREF(K.fix_3d, args[3]);
+    K.gps_height_tau = tau;
+    K.wgs84_a = a;
+    K.wgs84_e2 = e2;
+    K.set = 1;
+    Py_RETURN_NONE;
+}
+
 enum { H_IMU, H_BARO, H_GPS, H_MAG, H_CONFIG, H_ATT, H_UP, H_EAST, H_NORTH, H_WATCH, H_BARO_REF, H_GYRO,
-       H_ACCEL, H_FIELD, H_ACC_IN, H_T, H_COUNT };
+       H_ACCEL, H_FIELD, H_ACC_IN, H_T, H_LTP, H_LTP_C, H_LTP_O, H_GPS_VELOCITY, H_GPS_REF, H_GPS_PREV,
+       H_NEW_REF, H_NEW_PREV, H_COUNT };
 
 /* Estimator.update(readings, dt) (vfc/estimator/estimator.py), the whole tick, for the ticks it can take:
- * an IMU sample, no GPS sample, the alignment not ending this tick; a barometer sample only once aligned,
- * referenced and fresh; a magnetometer sample only once the heading is set. Returns the new estimate (and
- * has set est.estimate), or None, having read but changed nothing, for a tick Estimator.update must take. */
+ * an IMU sample, the alignment not ending on this tick; a barometer sample only once aligned, referenced
+ * and fresh; a magnetometer sample only once the heading is set; a 3D fix only within gps_timeout of the
+ * last (not the re-initialisation after a gap) and once constants() was called. Returns the new estimate
+ * (and has set est.estimate), or None, having read but changed nothing, for a tick Estimator.update must
+ * take. */
 static PyObject *py_update(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
 {
     PyObject *h[H_COUNT] = {NULL};
@@ -689,7 +765,8 @@ static PyObject *py_update(PyObject *module, PyObject *const *args, Py_ssize_t n
         goto done;
     }
     PyObject *imu = h[H_IMU], *baro = h[H_BARO], *mag = h[H_MAG];
-    if (imu == Py_None || h[H_GPS] != Py_None) goto decline;
+    PyObject *gps = h[H_GPS];
+    if (imu == Py_None || (gps != Py_None && !K.set)) goto decline;
     double time, gain_switch, comp_until, err_limit2;
     if (get_d(est, LE, A_TIME, &time) < 0 || get_d(est, LE, A_GAIN_SWITCH, &gain_switch) < 0
         || get_d(est, LE, A_COMP_UNTIL, &comp_until) < 0 || get_d(est, LE, A_ERR_LIMIT2, &err_limit2) < 0) {
@@ -730,6 +807,42 @@ static PyObject *py_update(PyObject *module, PyObject *const *args, Py_ssize_t n
     if ((h[H_GYRO] = get_o(imu, LI, A_GYRO)) == NULL || (h[H_ACCEL] = get_o(imu, LI, A_ACCEL)) == NULL) goto done;
     if (mag != Py_None && (h[H_FIELD] = get_o(mag, layout_of(mag), A_FIELD_GAUSS)) == NULL) goto done;
 
+    /* A 3D fix: _gps_update, unless it re-initialises the horizontal filters after a gap (Python). */
+    int fix = 0;
+    double llh[3], gvel[3], eph = 0.0, epv = 0.0, gps_vel_std = 0.0, ltp_c[4], ltp_o[3], ref[2], prev[3];
+    int have_gps_ref = 0, have_prev = 0, accel_comp = 0;
+    if (gps != Py_None) {
+        const Layout *LG = layout_of(gps);
+        PyObject *fix_type = get_o(gps, LG, A_FIX_TYPE);
+        if (fix_type == NULL) goto done;
+        fix = PyObject_RichCompareBool(fix_type, K.fix_3d, Py_GE);
+        Py_DECREF(fix_type);
+        if (fix < 0) goto done;
+    }
+    if (fix) {
+        if (t - w_fix > gps_timeout) goto decline;
+        const Layout *LG = layout_of(gps);
+        if ((h[H_LTP] = get_o(est, LE, A_LTP)) == NULL) goto done;
+        const Layout *LT = layout_of(h[H_LTP]);
+        if ((h[H_LTP_C] = get_o(h[H_LTP], LT, A_LTP_C)) == NULL || (h[H_LTP_O] = get_o(h[H_LTP], LT, A_LTP_O)) == NULL
+            || read_tuple(h[H_LTP_C], 4, "_ltp._c", ltp_c) < 0 || read_tuple(h[H_LTP_O], 3, "_ltp._o", ltp_o) < 0
+            || get_d(gps, LG, A_LAT_DEG, &llh[0]) < 0 || get_d(gps, LG, A_LON_DEG, &llh[1]) < 0
+            || get_d(gps, LG, A_ALT_M, &llh[2]) < 0 || get_d(gps, LG, A_EPH, &eph) < 0
+            || get_d(gps, LG, A_EPV, &epv) < 0 || (h[H_GPS_VELOCITY] = get_o(gps, LG, A_VELOCITY)) == NULL
+            || read3(h[H_GPS_VELOCITY], "velocity", gvel) < 0 || get_d(config, LC, A_GPS_VEL_STD, &gps_vel_std) < 0
+            || (accel_comp = get_truth(config, LC, A_ACCEL_COMP)) < 0
+            || (h[H_GPS_REF] = get_o(est, LE, A_GPS_HEIGHT_REF)) == NULL
+            || (h[H_GPS_PREV] = get_o(est, LE, A_GPS_VEL)) == NULL) {
+            goto done;
+        }
+        have_gps_ref = h[H_GPS_REF] != Py_None;
+        have_prev = h[H_GPS_PREV] != Py_None;
+        if ((have_gps_ref && read_tuple(h[H_GPS_REF], 2, "_gps_height_ref", ref) < 0)
+            || (have_prev && read_tuple(h[H_GPS_PREV], 3, "_gps_vel", prev) < 0)) {
+            goto done;
+        }
+    }
+
     /* The tick, in Estimator.update's order. */
     double fw[3];
     if ((h[H_T] = PyFloat_FromDouble(t)) == NULL || set_o(est, LE, A_TIME, h[H_T]) < 0
@@ -757,7 +870,44 @@ static PyObject *py_update(PyObject *module, PyObject *const *args, Py_ssize_t n
             goto done;
         }
     }
-    if (t - w_fix > gps_timeout) {   /* _gps_lost */
+    if (fix) {   /* _gps_update and _gps_height, the gap within gps_timeout */
+        double enu[3];
+        enu_from_geodetic(ltp_c, ltp_o, llh[0], llh[1], llh[2], enu);
+        const double ve = gvel[0], vn = gvel[1];
+        const double pos_var = eph * eph, vel_var = gps_vel_std * gps_vel_std;
+        w_fix = t;
+        if (set_o(watch, LW, A_FIX, h[H_T]) < 0
+            || fuse_axis(east, t, enu[0], pos_var, 1, ve, vel_var) < 0
+            || fuse_axis(north, t, enu[1], pos_var, 1, vn, vel_var) < 0 || set_o(est, LE, A_LIVE, Py_True) < 0) {
+            goto done;
+        }
+        if (t - w_baro <= baro_timeout || !have_gps_ref) {   /* learn the GPS height's offset */
+            double up_p;
+            if (get_d(up, layout_of(up), A_P, &up_p) < 0) goto done;
+            double offset = enu[2] - up_p;
+            if (have_gps_ref) {
+                const double f = (t - ref[0]) / K.gps_height_tau;
+                offset = ref[1] + (offset - ref[1]) * (f < 1.0 ? f : 1.0);   /* min(1.0, f) */
+            }
+            PyObject *off = PyFloat_FromDouble(offset);
+            if (off == NULL) goto done;
+            h[H_NEW_REF] = PyTuple_Pack(2, h[H_T], off);
+            Py_DECREF(off);
+            if (h[H_NEW_REF] == NULL || set_o(est, LE, A_GPS_HEIGHT_REF, h[H_NEW_REF]) < 0) goto done;
+        } else if (fuse_axis(up, t, enu[2] - ref[1], epv * epv, 1, gvel[2], vel_var) < 0) {   /* no barometer */
+            goto done;
+        }
+        if (accel_comp && have_prev && t > prev[0] && gain_switch == Py_HUGE_VAL) {
+            const double interval = t - prev[0];
+            if (set_d(att, LA, A_COMP_X, (ve - prev[1]) / interval) < 0
+                || set_d(att, LA, A_COMP_Y, (vn - prev[2]) / interval) < 0
+                || set_d(est, LE, A_COMP_UNTIL, t + 1.5 * interval) < 0) {
+                goto done;
+            }
+        }
+        h[H_NEW_PREV] = Py_BuildValue("(Odd)", h[H_T], ve, vn);
+        if (h[H_NEW_PREV] == NULL || set_o(est, LE, A_GPS_VEL, h[H_NEW_PREV]) < 0) goto done;
+    } else if (t - w_fix > gps_timeout) {   /* _gps_lost */
         if (set_o(est, LE, A_GPS_VEL, Py_None) < 0) goto done;
         if (live && t - w_fix > coast_time) {
             if (set_o(est, LE, A_LIVE, Py_False) < 0 || set_d(east, layout_of(east), A_V, 0.0) < 0
@@ -833,6 +983,9 @@ static PyMethodDef module_methods[] = {
      "update(est, readings, dt, estimate_class) -> estimate or None\n\n"
      "Estimator.update(readings, dt) on the Estimator est, the whole tick in C, for the ticks it can take\n"
      "(an IMU sample and no GPS sample; see vfc.estimator.fastpath); None, nothing changed, for the others."},
+    {"constants", (PyCFunction)(void (*)(void))py_constants, METH_FASTCALL,
+     "constants(gps_height_tau, wgs84_a, wgs84_e2, fix_3d) -> None\n\n"
+     "The Python constants update needs for a tick with a GPS sample (until given, it declines those)."},
     {"fuse", (PyCFunction)(void (*)(void))py_fuse, METH_FASTCALL,
      "fuse(axis, now, z_pos, var_pos, z_vel, var_vel) -> None\n\n"
      "AxisKalman.propagate(now), .update(POSITION, z_pos, var_pos) and, unless z_vel is None,\n"

@@ -310,14 +310,15 @@ def _estimator_state(est: Estimator) -> tuple:
 def test_update_takes_whole_ticks_or_declines_them_untouched(recorded) -> None:
     """``vfc._estimator.update`` on the recorded readings, beside the Python estimator: on the ticks it takes
     the estimate and every state value equal (==) the Python update's; on the ticks it declines (None) it
-    changed nothing, and the Python update then runs. It takes every IMU-only tick, the barometer-and-
-    magnetometer ticks once aligned (the alignment ends at tick 800), no tick with a GPS sample."""
+    changed nothing, and the Python update then runs. It takes every IMU-only tick, and once aligned (the
+    alignment ends at tick 800) the ticks with a barometer, magnetometer or GPS sample, except the first fix
+    after the 6 s outage (it re-initialises the horizontal filters: the Python's)."""
     _, readings = recorded
     c_est, py_est = Estimator(SimConfig().home), Estimator(SimConfig().home)
     py_est.use_fastpath = False
     dt = 1.0 / 400.0
     taken: dict[str, list[int]] = {}
-    declined_baro_mag = []
+    declined: dict[str, list[int]] = {}
     for i, r in enumerate(readings):
         if i == 800:
             c_est.finish_alignment()
@@ -329,8 +330,8 @@ def test_update_takes_whole_ticks_or_declines_them_untouched(recorded) -> None:
             "baro+mag" if r.baro is not None and r.mag is not None else "imu only" if r.baro is None
             and r.mag is None else "other")
         taken.setdefault(kind, [0, 0])[got is None] += 1
-        if got is None and kind == "baro+mag":
-            declined_baro_mag.append(i)
+        if got is None:
+            declined.setdefault(kind, []).append(i)
         if got is None:
             assert _estimator_state(c_est) == before, f"tick {i}: declined but changed the estimator"
             c_est.use_fastpath = False
@@ -338,9 +339,10 @@ def test_update_takes_whole_ticks_or_declines_them_untouched(recorded) -> None:
             c_est.use_fastpath = True
         assert got == want, f"tick {i}: {got} != {want}"
         assert _estimator_state(c_est) == _estimator_state(py_est), f"tick {i}"
-    assert taken["gps"][0] == 0 and taken.get("no imu", [0, 0])[0] == 0, taken
     assert taken["imu only"][1] == 0 and taken["imu only"][0] > 7000, taken
-    assert taken["baro+mag"][0] > 800 and max(declined_baro_mag) < 800, taken   # declined while aligning only
+    assert taken["baro+mag"][0] > 800 and max(declined["baro+mag"]) < 800, taken   # declined while aligning
+    late_gps = [i for i in declined["gps"] if i >= 800]
+    assert taken["gps"][0] > 100 and len(late_gps) == 1, (taken, late_gps)   # and the fix after the outage
 
 
 @needs_c
@@ -354,3 +356,42 @@ def test_update_declines_a_zero_dt_and_an_uninitialised_estimator() -> None:
     assert _c.update(est, r, 0.0, NavEstimate) is None
     with pytest.raises(ValueError, match="dt must be > 0 s"):
         est.update(r, 0.0)
+
+
+@needs_c
+def test_update_equals_the_python_through_a_barometer_outage() -> None:
+    """A hover with the barometer off for 4 s (the GPS height then corrects the vertical filter) and back:
+    the readings fed to a fast-path and a Python estimator give equal (==) estimates and states every tick,
+    and the C update took ticks with a GPS sample while the barometer was stale."""
+    sim = Simulation(SimConfig(seed=6))
+    readings: list = []
+    sim.observers.append(lambda s: readings.append(s.readings))
+    v = sim.vehicle
+    assert sim.run(2.0, until=lambda s: not s.fc.prearm_failures())
+    assert v.set_mode(Mode.GUIDED).ok and v.arm().ok and v.takeoff(5.0).ok
+    sim.run(6.0)
+    sim.params.set("SIM_BARO_DISABLE", 1)
+    sim.run(4.0)
+    sim.params.set("SIM_BARO_DISABLE", 0)
+    sim.run(2.0)
+    fast, slow = Estimator(SimConfig().home), Estimator(SimConfig().home)
+    slow.use_fastpath = False
+    dt = 1.0 / 400.0
+    stale_gps_taken = 0
+    for i, r in enumerate(readings):
+        if i == 800:
+            fast.finish_alignment()
+            slow.finish_alignment()
+        stale = fast.time + dt - fast.watch.baro > fast.config.baro_timeout
+        before = _estimator_state(fast)
+        got = _c.update(fast, r, dt, NavEstimate)
+        if got is None:
+            fast.use_fastpath = False
+            assert _estimator_state(fast) == before, f"tick {i}"
+            got = fast.update(r, dt)
+            fast.use_fastpath = True
+        elif r.gps is not None and stale:
+            stale_gps_taken += 1
+        assert got == slow.update(r, dt), f"tick {i}"
+        assert _estimator_state(fast) == _estimator_state(slow), f"tick {i}"
+    assert stale_gps_taken > 20

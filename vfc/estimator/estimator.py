@@ -49,7 +49,7 @@ import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
-from sim.geodesy import Home, LocalTangentPlane
+from sim.geodesy import WGS84_A, WGS84_E2, Home, LocalTangentPlane
 from sim.rotation import euler_from_quat, wrap_pi
 from sim.sensors import BaroSample, GpsFix, GpsSample, SensorReadings
 from vfc.estimator.attitude import AttitudeFilter
@@ -62,6 +62,8 @@ from vfc.types import NavEstimate
 _NEVER = math.inf
 _ZUPT_STD = 0.02   # m/s, the velocity of a vehicle at rest during the alignment (vibration, a shove)
 GPS_HEIGHT_TAU = 10.0   # s, time constant of the learned GPS-height offset (the GPS error's is 300 s)
+if _fast is not None:   # the constants of the GPS tick, for the C update
+    _fast.constants(GPS_HEIGHT_TAU, WGS84_A, WGS84_E2, GpsFix.FIX_3D)
 
 
 @dataclass(frozen=True, slots=True)

@@ -1,16 +1,17 @@
 """The estimator's compiled fast path: the per-tick arithmetic of the filters in C.
 
 ``vfc._estimator`` (built by setup.py when a C compiler is present) runs ``Estimator.update`` whole
-(``update``: one C call per tick) for the ticks that need no Python code: those with an IMU sample and no GPS
-sample, the alignment not ending on them, a barometer sample only once aligned and referenced and fresh, a
-magnetometer sample only once the heading is set (at 400 Hz with the default rates, 97.5 % of the ticks
-after the alignment). It returns None, having changed nothing, for the others, which ``Estimator.update``
-runs in Python with the smaller C pieces: ``AttitudeFilter.update`` and the ``AxisKalman.predict`` of the
-three axes (``imu_step``), an axis's ``propagate`` and measurement ``update``s (``fuse``), the published
-estimate's vectors (``estimate_vectors``) and ``sim.rotation.euler_from_quat``. All of them compute in the
-same operation order as the Python code, on the Python objects' own state: the estimate is the Python
-reference's bit for bit (tests/unit/test_estimator_fastpath.py compares with ==). ``Estimator`` uses it when
-it is built and ``Estimator.use_fastpath`` is true; without it the Python filters run alone.
+(``update``: one C call per tick) for the ticks that need no Python code: once the at-rest alignment is
+over, every tick with an IMU sample but a few rare ones (the one that ends the alignment, the first
+barometer sample after an outage, the first fix after a GPS gap, a magnetometer sample before the heading
+is set); during the alignment, the IMU-only ticks. It returns None, having changed nothing, for the others,
+which ``Estimator.update`` runs in Python with the smaller C pieces: ``AttitudeFilter.update`` and the
+``AxisKalman.predict`` of the three axes (``imu_step``), an axis's ``propagate`` and measurement
+``update``s (``fuse``), the published estimate's vectors (``estimate_vectors``) and
+``sim.rotation.euler_from_quat``. All of them compute in the same operation order as the Python code, on
+the Python objects' own state: the estimate is the Python reference's bit for bit
+(tests/unit/test_estimator_fastpath.py compares with ==). ``Estimator`` uses it when it is built and
+``Estimator.use_fastpath`` is true; without it the Python filters run alone.
 """
 
 from __future__ import annotations
