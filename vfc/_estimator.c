@@ -23,18 +23,21 @@
  *                                          = the Python constants update's GPS tick uses
  *                                                                            (vfc/estimator/estimator.py)
  *
- * The state stays in the Python objects (AttitudeFilter's and AxisKalman's slots): these functions read it
- * and write it back, so the Python classes remain the one definition of the filters and the reference the
- * tests compare against (tests/unit/test_estimator_fastpath.py: equal with ==).
+ * The state stays in the Python objects: these functions read it and write it back, so the Python classes
+ * remain the one definition of the filters and the reference the tests compare against
+ * (tests/unit/test_estimator_fastpath.py: equal with ==). AttitudeFilter's and AxisKalman's numbers live in
+ * their C bases AttitudeState and AxisState (defined here, T_DOUBLE members: the Python code reads and
+ * writes them as floats, these functions as doubles, no float object made per value); the Estimator's,
+ * SensorWatch's and the samples' are Python slots.
  *
  * Every expression is written in the order Python evaluates it (a * b * c is (a * b) * c, a + b + c is
  * (a + b) + c), and setup.py builds with -std=c99, under which GCC does not contract a * b + c into a fused
  * multiply-add; sqrt, atan2 and asin are the libm functions Python's math module calls. A division by zero
  * that would raise ZeroDivisionError in Python raises it here too (before any state is written).
  *
- * The slots are read and written directly at their offsets in the object (what CPython's member
- * descriptors do), found once per class from its member descriptors and found again when the class changes
- * (its version tag); an attribute that is not a plain slot of the object's class goes through getattr and
+ * Slots and T_DOUBLE members are read and written directly at their offsets in the object (what CPython's
+ * member descriptors do), found once per class from its member descriptors and found again when the class
+ * changes (its version tag); an attribute that is neither, in the object's class, goes through getattr and
  * setattr instead.
  *
  * Builds against CPython 3.10-3.13.
@@ -105,6 +108,7 @@ typedef struct {
     PyTypeObject *type;       /* a strong reference while cached */
     unsigned int version;     /* the class's tp_version_tag when the offsets were found */
     Py_ssize_t offset[A_COUNT];
+    char is_double[A_COUNT];  /* 1: a T_DOUBLE member (a C double in the object), 0: an object slot */
     int fill;                 /* a NavEstimate-like class make_estimate may fill slot by slot (see there) */
 } Layout;
 
@@ -120,19 +124,23 @@ static void find_offsets(Layout *L, PyTypeObject *tp)
             PyErr_Clear();
             continue;
         }
+        L->is_double[i] = 0;
         if (Py_IS_TYPE(d, &PyMemberDescr_Type)) {
             PyMemberDef *m = ((PyMemberDescrObject *)d)->d_member;
             if (((PyMemberDescrObject *)d)->d_common.d_type == tp
                 || PyType_IsSubtype(tp, ((PyMemberDescrObject *)d)->d_common.d_type)) {
-                if (m->type == T_OBJECT_EX && !(m->flags & READONLY)) L->offset[i] = m->offset;
+                if ((m->type == T_OBJECT_EX || m->type == T_DOUBLE) && !(m->flags & READONLY)) {
+                    L->offset[i] = m->offset;
+                    L->is_double[i] = m->type == T_DOUBLE;
+                }
             }
         }
         Py_DECREF(d);
     }
     /* A dataclass whose generated __init__ only assigns its fields: no __post_init__, object's __new__. */
     L->fill = tp->tp_new == PyBaseObject_Type.tp_new && tp->tp_alloc != NULL;
-    for (int i = A_POS; i <= A_POSITION_OK && L->fill; i++) L->fill = L->offset[i] >= 0;
-    L->fill = L->fill && L->offset[A_RATES] >= 0;
+    for (int i = A_POS; i <= A_POSITION_OK && L->fill; i++) L->fill = L->offset[i] >= 0 && !L->is_double[i];
+    L->fill = L->fill && L->offset[A_RATES] >= 0 && !L->is_double[A_RATES];
     static const char *const need[2] = {"__dataclass_fields__", "__post_init__"};
     for (int i = 0; i < 2 && L->fill; i++) {
         PyObject *o = PyObject_GetAttrString((PyObject *)tp, need[i]);
@@ -174,6 +182,7 @@ static const Layout *layout_of(PyObject *obj)
 static PyObject *get_o(PyObject *obj, const Layout *L, int which)
 {
     if (L != NULL && L->offset[which] >= 0) {
+        if (L->is_double[which]) return PyFloat_FromDouble(*(double *)((char *)obj + L->offset[which]));
         PyObject *o = *(PyObject **)((char *)obj + L->offset[which]);
         if (o != NULL) {
             Py_INCREF(o);
@@ -196,6 +205,10 @@ static int get_truth(PyObject *obj, const Layout *L, int which)
 static int get_d(PyObject *obj, const Layout *L, int which, double *out)
 {
     if (L != NULL && L->offset[which] >= 0) {
+        if (L->is_double[which]) {
+            *out = *(double *)((char *)obj + L->offset[which]);
+            return 0;
+        }
         PyObject *o = *(PyObject **)((char *)obj + L->offset[which]);
         if (o != NULL) return to_double(o, attr_text[which], out);
     }
@@ -208,6 +221,9 @@ static int get_d(PyObject *obj, const Layout *L, int which, double *out)
 
 static int set_o(PyObject *obj, const Layout *L, int which, PyObject *value)
 {
+    if (L != NULL && L->offset[which] >= 0 && L->is_double[which]) {
+        return PyObject_SetAttr(obj, attr[which], value);   /* the member's own conversion and errors */
+    }
     if (L != NULL && L->offset[which] >= 0) {
         PyObject **slot = (PyObject **)((char *)obj + L->offset[which]);
         PyObject *old = *slot;
@@ -221,6 +237,10 @@ static int set_o(PyObject *obj, const Layout *L, int which, PyObject *value)
 
 static int set_d(PyObject *obj, const Layout *L, int which, double value)
 {
+    if (L != NULL && L->offset[which] >= 0 && L->is_double[which]) {
+        *(double *)((char *)obj + L->offset[which]) = value;
+        return 0;
+    }
     PyObject *f = PyFloat_FromDouble(value);
     if (f == NULL) return -1;
     int rc = set_o(obj, L, which, f);
@@ -965,6 +985,109 @@ done:
     return result;
 }
 
+/* ---------------------------------------------------------------------------------------------------------
+ * AttitudeState and AxisState: the filters' numbers as C doubles (T_DOUBLE members), the bases of
+ * AttitudeFilter and AxisKalman when this module is built. Python reads and writes them as float attributes
+ * (a double holds a float exactly); the functions above read and write them without a float object.
+ */
+typedef struct {
+    PyObject_HEAD
+    PyObject *rates;          /* AttitudeState's one object member (AxisState leaves it NULL) */
+    double d[18];
+} State;
+
+#define DBL(name, i) {name, T_DOUBLE, offsetof(State, d) + (i) * sizeof(double), 0, NULL}
+static PyMemberDef attitude_members[] = {
+    DBL("bx", 0), DBL("by", 1), DBL("bz", 2), DBL("comp_x", 3), DBL("comp_y", 4), DBL("err_x", 5),
+    DBL("err_y", 6), DBL("gate_scale", 7), DBL("gravity", 8), DBL("ki", 9), DBL("kp", 10), DBL("mag_angle", 11),
+    DBL("mag_weight", 12), DBL("qw", 13), DBL("qx", 14), DBL("qy", 15), DBL("qz", 16), DBL("yaw_err", 17),
+    {"rates", T_OBJECT_EX, offsetof(State, rates), 0, NULL},
+    {NULL, 0, 0, 0, NULL},
+};
+static PyMemberDef axis_members[] = {
+    DBL("P00", 0), DBL("P01", 1), DBL("P02", 2), DBL("P11", 3), DBL("P12", 4), DBL("P22", 5),
+    DBL("accel_psd", 6), DBL("b", 7), DBL("bias_psd", 8), DBL("p", 9), DBL("t_cov", 10), DBL("v", 11),
+    {NULL, 0, 0, 0, NULL},
+};
+#undef DBL
+
+static void state_dealloc(PyObject *self)
+{
+    PyTypeObject *tp = Py_TYPE(self);
+    Py_CLEAR(((State *)self)->rates);
+    tp->tp_free(self);
+    Py_DECREF(tp);   /* a heap type's instance holds a reference to it */
+}
+
+/* The members of self's C base (AttitudeState or AxisState). */
+static const PyMemberDef *state_members(PyObject *self, PyObject *attitude_type)
+{
+    return PyObject_TypeCheck(self, (PyTypeObject *)attitude_type) ? attitude_members : axis_members;
+}
+
+static PyObject *attitude_type, *axis_type;
+
+/* __getstate__: the members' values (copy, deepcopy and pickle; the subclasses add no slots). */
+static PyObject *state_getstate(PyObject *self, PyObject *unused)
+{
+    const PyMemberDef *m = state_members(self, attitude_type);
+    PyObject *out = PyDict_New();
+    if (out == NULL) return NULL;
+    for (; m->name != NULL; m++) {
+        PyObject *v = PyObject_GetAttrString(self, m->name);
+        if (v == NULL) {
+            if (!PyErr_ExceptionMatches(PyExc_AttributeError)) {
+                Py_DECREF(out);
+                return NULL;
+            }
+            PyErr_Clear();   /* an unset object member */
+            continue;
+        }
+        int rc = PyDict_SetItemString(out, m->name, v);
+        Py_DECREF(v);
+        if (rc < 0) {
+            Py_DECREF(out);
+            return NULL;
+        }
+    }
+    return out;
+}
+
+static PyObject *state_setstate(PyObject *self, PyObject *state)
+{
+    if (!PyDict_Check(state)) {
+        PyErr_Format(PyExc_TypeError, "state must be a dict, not %.100s", Py_TYPE(state)->tp_name);
+        return NULL;
+    }
+    PyObject *key, *value;
+    Py_ssize_t pos = 0;
+    while (PyDict_Next(state, &pos, &key, &value)) {
+        if (PyObject_SetAttr(self, key, value) < 0) return NULL;
+    }
+    Py_RETURN_NONE;
+}
+
+static PyMethodDef state_methods[] = {
+    {"__getstate__", state_getstate, METH_NOARGS, "The members' values, by name."},
+    {"__setstate__", state_setstate, METH_O, "Set the members from __getstate__'s dict."},
+    {NULL, NULL, 0, NULL},
+};
+
+static PyType_Slot attitude_slots[] = {
+    {Py_tp_doc, "AttitudeFilter's numbers as C doubles (vfc.estimator.attitude)."},
+    {Py_tp_new, PyType_GenericNew}, {Py_tp_dealloc, state_dealloc}, {Py_tp_members, attitude_members},
+    {Py_tp_methods, state_methods}, {0, NULL},
+};
+static PyType_Slot axis_slots[] = {
+    {Py_tp_doc, "AxisKalman's numbers as C doubles (vfc.estimator.kalman)."},
+    {Py_tp_new, PyType_GenericNew}, {Py_tp_dealloc, state_dealloc}, {Py_tp_members, axis_members},
+    {Py_tp_methods, state_methods}, {0, NULL},
+};
+static PyType_Spec attitude_spec = {"vfc._estimator.AttitudeState", sizeof(State), 0,
+                                    Py_TPFLAGS_DEFAULT | Py_TPFLAGS_BASETYPE, attitude_slots};
+static PyType_Spec axis_spec = {"vfc._estimator.AxisState", sizeof(State), 0,
+                                Py_TPFLAGS_DEFAULT | Py_TPFLAGS_BASETYPE, axis_slots};
+
 static PyMethodDef module_methods[] = {
     {"mahony_update", (PyCFunction)(void (*)(void))py_mahony_update, METH_FASTCALL,
      "mahony_update(att, gyro, accel, dt) -> (fwx, fwy, fwz)\n\n"
@@ -1006,5 +1129,13 @@ PyMODINIT_FUNC PyInit__estimator(void)
     for (int i = 0; i < A_COUNT; i++) {
         if (attr[i] == NULL && (attr[i] = PyUnicode_InternFromString(attr_text[i])) == NULL) return NULL;
     }
-    return PyModule_Create(&estimator_module);
+    PyObject *m = PyModule_Create(&estimator_module);
+    if (m == NULL) return NULL;
+    if ((attitude_type = PyType_FromSpec(&attitude_spec)) == NULL || (axis_type = PyType_FromSpec(&axis_spec)) == NULL
+        || PyModule_AddObjectRef(m, "AttitudeState", attitude_type) < 0
+        || PyModule_AddObjectRef(m, "AxisState", axis_type) < 0) {
+        Py_DECREF(m);
+        return NULL;
+    }
+    return m;
 }

@@ -21,3 +21,9 @@ def fuse(axis: AxisKalman, now: float, z_pos: float, var_pos: float, z_vel: floa
 def update(est: Estimator, readings: SensorReadings, dt: float, estimate_class: type[NavEstimate],
            /) -> NavEstimate | None: ...
 def constants(gps_height_tau: float, wgs84_a: float, wgs84_e2: float, fix_3d: int, /) -> None: ...
+
+class AttitudeState:
+    """AttitudeFilter's numbers as C doubles (its base when the extension is built)."""
+
+class AxisState:
+    """AxisKalman's numbers as C doubles (its base when the extension is built)."""

@@ -32,8 +32,8 @@ from vfc.types import Mode, NavEstimate
 _c = fastpath.compiled
 needs_c = pytest.mark.skipif(_c is None, reason="the compiled estimator path vfc._estimator is not built")
 SAMPLES = 3000
-ATT_SLOTS = AttitudeFilter.__slots__
-AXIS_SLOTS = AxisKalman.__slots__
+ATT_SLOTS = AttitudeFilter.STATE
+AXIS_SLOTS = AxisKalman.STATE
 
 
 def test_estimator_fastpath_is_built_when_a_compiler_exists() -> None:
@@ -58,7 +58,7 @@ def _random_filter(rng: np.random.Generator) -> AttitudeFilter:
 
 
 def _clone(obj, slots):
-    twin = object.__new__(type(obj))
+    twin = type(obj).__new__(type(obj))
     for name in slots:
         setattr(twin, name, getattr(obj, name))
     return twin
@@ -395,3 +395,26 @@ def test_update_equals_the_python_through_a_barometer_outage() -> None:
         assert got == slow.update(r, dt), f"tick {i}"
         assert _estimator_state(fast) == _estimator_state(slow), f"tick {i}"
     assert stale_gps_taken > 20
+
+
+@needs_c
+def test_the_c_state_types_hold_the_python_filters_attributes() -> None:
+    """``AttitudeState`` and ``AxisState`` (the filters' bases when the extension is built) have exactly the
+    attributes the Python slots would (``STATE``), as C doubles but ``rates``; copy.deepcopy and pickle keep
+    every one of them (==)."""
+    import copy
+    import pickle
+
+    for cls, names in ((_c.AttitudeState, ATT_SLOTS), (_c.AxisState, AXIS_SLOTS)):
+        members = {n for n in dir(cls) if type(getattr(cls, n)).__name__ == "member_descriptor"}
+        assert members == set(names), cls
+    rng = np.random.default_rng(17)
+    att, axis = _random_filter(rng), _random_axis(rng)
+    axis.propagate(0.3)
+    for obj, names in ((att, ATT_SLOTS), (axis, AXIS_SLOTS)):
+        for twin in (copy.deepcopy(obj), pickle.loads(pickle.dumps(obj))):
+            assert type(twin) is type(obj) and _state(twin, names) == _state(obj, names)
+    att.qw = 2   # an int is stored as the double it equals, as float arithmetic would use it
+    assert att.qw == 2.0 and isinstance(att.qw, float)
+    with pytest.raises(TypeError):
+        att.qx = "x"

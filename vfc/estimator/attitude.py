@@ -32,8 +32,10 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 from sim.rotation import euler_from_quat, quat_from_euler, rotation_matrix, wrap_pi
+from vfc.estimator.fastpath import compiled
 
 _TILT_TAU = 1.0   # s, time constant of the low-passed tilt error (a health figure)
 
@@ -63,7 +65,20 @@ def field_angle(q: Sequence[float], field: Sequence[float]) -> float | None:
     return math.atan2(wy, wx)
 
 
-class AttitudeFilter:
+STATE_NAMES = ("bx", "by", "bz", "comp_x", "comp_y", "err_x", "err_y", "gate_scale", "gravity", "ki", "kp",
+               "mag_angle", "mag_weight", "qw", "qx", "qy", "qz", "rates", "yaw_err")
+"""The attributes that hold an ``AttitudeFilter``'s state (all floats but ``rates``, a 3-tuple)."""
+
+if TYPE_CHECKING or compiled is None:
+    class _State:
+        """``AttitudeFilter``'s state in slots (without the compiled ``vfc._estimator``)."""
+
+        __slots__ = STATE_NAMES
+else:   # the same attributes as C doubles, which the compiled fast path reads and writes without boxing
+    _State = compiled.AttitudeState
+
+
+class AttitudeFilter(_State):
     """Mahony's passive complementary filter with gyro bias (see the module docstring).
 
     Args:
@@ -79,27 +94,8 @@ class AttitudeFilter:
     disagreement does not (``tilt_error``).
     """
 
-    __slots__ = (
-        "bx",
-        "by",
-        "bz",
-        "comp_x",
-        "comp_y",
-        "err_x",
-        "err_y",
-        "gate_scale",
-        "gravity",
-        "ki",
-        "kp",
-        "mag_angle",
-        "mag_weight",
-        "qw",
-        "qx",
-        "qy",
-        "qz",
-        "rates",
-        "yaw_err",
-    )
+    __slots__ = ()
+    STATE = STATE_NAMES
 
     def __init__(self, gravity: float, accel_gate: float, mag_angle: float, mag_weight: float) -> None:
         self.gravity = gravity

@@ -10,8 +10,11 @@ which ``Estimator.update`` runs in Python with the smaller C pieces: ``AttitudeF
 ``update``s (``fuse``), the published estimate's vectors (``estimate_vectors``) and
 ``sim.rotation.euler_from_quat``. All of them compute in the same operation order as the Python code, on
 the Python objects' own state: the estimate is the Python reference's bit for bit
-(tests/unit/test_estimator_fastpath.py compares with ==). ``Estimator`` uses it when it is built and
-``Estimator.use_fastpath`` is true; without it the Python filters run alone.
+(tests/unit/test_estimator_fastpath.py compares with ==). With the extension built, ``AttitudeFilter`` and
+``AxisKalman`` keep their numbers in its ``AttitudeState`` and ``AxisState`` bases, as C doubles (read and
+written from Python as float attributes), so the C code reads and writes them without a float object.
+``Estimator`` uses it when it is built and ``Estimator.use_fastpath`` is true; without it the Python
+filters run alone.
 """
 
 from __future__ import annotations

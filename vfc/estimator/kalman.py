@@ -27,12 +27,27 @@ measurements are applied one after the other, which equals the joint update.
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
+
+from vfc.estimator.fastpath import compiled
 
 POSITION = 0
 VELOCITY = 1
 
 
-class AxisKalman:
+STATE_NAMES = ("P00", "P01", "P02", "P11", "P12", "P22", "accel_psd", "b", "bias_psd", "p", "t_cov", "v")
+"""The attributes (floats) that hold an ``AxisKalman``'s state."""
+
+if TYPE_CHECKING or compiled is None:
+    class _State:
+        """``AxisKalman``'s state in slots (without the compiled ``vfc._estimator``)."""
+
+        __slots__ = STATE_NAMES
+else:   # the same attributes as C doubles, which the compiled fast path reads and writes without boxing
+    _State = compiled.AxisState
+
+
+class AxisKalman(_State):
     """Position, velocity and accelerometer bias of one world axis (see the module docstring).
 
     Args:
@@ -43,7 +58,8 @@ class AxisKalman:
     ``P00`` .. ``P22``; ``t_cov`` is the time the covariance refers to [s].
     """
 
-    __slots__ = ("P00", "P01", "P02", "P11", "P12", "P22", "accel_psd", "b", "bias_psd", "p", "t_cov", "v")
+    __slots__ = ()
+    STATE = STATE_NAMES
 
     def __init__(self, accel_psd: float, bias_psd: float) -> None:
         self.accel_psd = accel_psd
