@@ -944,7 +944,7 @@ static PyObject *py_update(PyObject *module, PyObject *const *args, Py_ssize_t n
         if (yaw_err != 0.0 && t - w_mag > mag_timeout && set_d(att, LA, A_YAW_ERR, 0.0) < 0) goto done;
     }
 
-    /* _publish: pos and vel hold the axes' own float objects, as the Python tuples do */
+    /* _publish: pos and vel from the axes' attributes (their own float objects where those are object slots) */
     double b[3], w, x, y, z, ex, ey;
     if (get_d(att, LA, A_QW, &w) < 0 || get_d(att, LA, A_QX, &x) < 0 || get_d(att, LA, A_QY, &y) < 0
         || get_d(att, LA, A_QZ, &z) < 0 || get_d(att, LA, A_ERR_X, &ex) < 0 || get_d(att, LA, A_ERR_Y, &ey) < 0) {
