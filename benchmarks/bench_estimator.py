@@ -122,10 +122,14 @@ def truth_cost(quad: Quadcopter, readings: list[SensorReadings], repeats: int) -
 
 
 def worker(seconds: float) -> int:
-    """One repeat of both paths of the imported tree; prints {path: [medians by kind, mean]} as JSON."""
+    """One repeat of both paths of the imported tree; prints {path: [medians by kind, mean]} as JSON (exit
+    status 2, and nothing on stdout, when the tree's vfc._estimator is not built)."""
     _quad, readings = make_readings(seconds)
     gc.collect()
     gc.freeze()
+    if not fastpath.available():
+        print(f"vfc._estimator is not built in the tree imported ({fastpath.__file__})", file=sys.stderr)
+        return 2
     print(json.dumps({str(p): timed_run(readings, p) for p in (False, True)}))
     return 0
 
@@ -148,7 +152,9 @@ def subprocess_runs(before: Path, seconds: float, repeats: int) -> dict[str, lis
         for tree in ((ROOT, before) if r % 2 == 0 else (before, ROOT)):
             env = dict(os.environ, PYTHONPATH=str(tree))
             out = subprocess.run([sys.executable, __file__, "--worker", "--seconds", str(seconds)], env=env,
-                                 capture_output=True, text=True, check=True, cwd="/tmp")
+                                 capture_output=True, text=True, cwd="/tmp")
+            if out.returncode != 0:
+                raise SystemExit(f"bench_estimator: the worker for {tree} failed: {out.stderr.strip()[-400:]}")
             result = json.loads(out.stdout.splitlines()[-1])
             if tree == ROOT:
                 runs["python"].append(result["False"])
