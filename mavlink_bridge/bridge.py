@@ -110,6 +110,7 @@ class MavlinkBridge:
         self._gcs_lost_announced = False
         self._throttle: dict[str, float] = {}
         self._last_receive = float("-inf")
+        self.receive_period = RECEIVE_PERIOD   # s of wall time between own socket reads (a swarm polls for them)
         self._text_id = 0
         self._next_expiry = float("-inf")
         self._armable = False
@@ -236,11 +237,11 @@ class MavlinkBridge:
     def pump(self, receive: bool = False) -> None:
         """One bridge round: receive and dispatch, protocol timers, telemetry, GCS link watch.
 
-        The sockets are read at most once per RECEIVE_PERIOD of wall time (at 100x a controller tick takes
-        25 us of wall time; a message still waits at most a millisecond), or now with ``receive`` (the caller
-        saw a socket readable)."""
+        The sockets are read at most once per ``receive_period`` (default RECEIVE_PERIOD) of wall time (at 100x
+        a controller tick takes 25 us of wall time; a message still waits at most a millisecond), or now with
+        ``receive`` (the caller saw a socket readable)."""
         now = self._now = self.clock()
-        if receive or now - self._last_receive >= RECEIVE_PERIOD:
+        if receive or now - self._last_receive >= self.receive_period:
             self._last_receive = now
             for link in self.links:
                 for peer, data in link.receive(now):

@@ -13,6 +13,7 @@ import logging
 import math
 import time
 from collections.abc import Callable
+from typing import Protocol
 
 from vfc.sitl import Simulation
 
@@ -56,10 +57,19 @@ class Pacer:
         return (sim_time - self._t0_sim) / wall if wall > 0 else 0.0
 
 
-def run_paced(sim: Simulation, pacer: Pacer, stop: Callable[[], bool],
+class Stepped(Protocol):
+    """What the paced loop steps: a ``Simulation``, or a swarm's loop (``vfc.app.swarm``)."""
+
+    @property
+    def time(self) -> float: ...
+
+    def step(self) -> None: ...
+
+
+def run_paced(sim: Stepped, pacer: Pacer, stop: Callable[[], bool],
               idle: Callable[[float], None] = time.sleep, on_second: Callable[[], None] | None = None,
               wake_period: Callable[[], float] = lambda: WAKE_PERIOD) -> None:
-    """Step ``sim`` paced by ``pacer`` until ``stop()``: every due tick at once, then ``idle(seconds)`` (which
+    """Step ``sim`` (a ``Stepped``) paced by ``pacer`` until ``stop()``: every due tick at once, then ``idle(seconds)`` (which
     may return early) until the tick ``wake_period()`` seconds of wall time later is due (module docstring)."""
     next_second = math.floor(sim.time) + 1.0
     while not stop():

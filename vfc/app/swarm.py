@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import logging
 import math
-import select
 import signal
 import sys
 import time
@@ -29,7 +28,8 @@ from typing import TYPE_CHECKING, Any
 from sim.environment import WindModel
 from sim.geodesy import Home, LocalTangentPlane
 from vfc.app.options import DEFAULT_HOME, RunOptions, build_simulation
-from vfc.app.pacing import Pacer
+from vfc.app.pacing import Pacer, run_paced
+from vfc.app.swarm_poll import SwarmPoll
 from vfc.sitl.placement import Offset, PlacementError, offset_line, read_swarm_file, spawn_homes
 from vfc.sitl.swarm import Collision, Swarm
 
@@ -40,6 +40,8 @@ if TYPE_CHECKING:
 log = logging.getLogger("vfc")
 
 DEFAULT_OFFSET_LINE = (90.0, 5.0)   # bearing deg, spacing m: a line to the east, 5 m apart
+SWARM_WAKE_PERIOD = 0.02   # s of wall time between the paced swarm's wakes that no datagram makes sooner
+RECEIVE_PERIOD = 0.001     # s of wall time between looks at the sockets while the swarm steps
 
 
 @dataclass
@@ -168,16 +170,61 @@ def _attach(sim, bridge) -> None:
     sim.observers.append(lambda _s: bridge.pump())
 
 
+class _SwarmLoop:
+    """What ``run_paced`` steps for ``vfc swarm``: one swarm tick, then the reboots it asked for, the ADSB pass
+    once a simulated second, and a look at every socket (``SwarmPoll``) at most once per RECEIVE_PERIOD of
+    wall time while stepping (a datagram waits at most that long, as a lone bridge's)."""
+
+    def __init__(self, swarm: Swarm, members: list[_Member], out, adsb: bool, poll: SwarmPoll) -> None:
+        self.swarm, self.members, self.out, self.adsb, self.poll = swarm, members, out, adsb, poll
+        self._adsb_ticks = round(swarm.base_rate) // swarm.ctrl_ticks * swarm.ctrl_ticks   # about 1 simulated s
+        self._last_poll = float("-inf")
+
+    @property
+    def time(self) -> float:
+        """The swarm's simulated time [s]."""
+        return self.swarm.time
+
+    def step(self) -> None:
+        """One tick of every vehicle and what follows it (class doc)."""
+        from mavlink_bridge.adsb import send_traffic
+
+        swarm = self.swarm
+        swarm.step()
+        if any(m.bridge.reboot_requested for m in self.members):
+            self._reboots()
+        if self.adsb and swarm.tick % self._adsb_ticks == 0:
+            for m, traffic in zip(self.members, traffic_of(swarm)):
+                send_traffic(m.bridge, traffic)
+        now = time.monotonic()
+        if now - self._last_poll >= RECEIVE_PERIOD:
+            self._last_poll = now
+            self.poll.wait(0.0)
+
+    def _reboots(self) -> None:
+        from vfc.app.recording import start_log
+        from vfc.app.run import reboot_vehicle
+
+        for index, m in enumerate(self.members):
+            if not m.bridge.reboot_requested:
+                continue
+            if m.logger is not None:
+                m.logger.close()
+            sim = reboot_vehicle(m.bridge, m.opts)
+            self.swarm.replace(index, sim)
+            m.logger = m.holder["now"] = start_log(sim, m.opts, _sysid(m.opts), m.bridge)
+            print(f"\nvfc: sysid {m.opts.sysid} rebooted" + (f"; log {m.logger.path}" if m.logger else ""),
+                  file=self.out, flush=True)
+
+
 def run_swarm(opts: SwarmOptions, out=sys.stdout, ports_of: Callable[[int], tuple[int, ...]] = instance_ports) -> int:
     """``vfc swarm``: start every vehicle on its links (udpout to 127.0.0.1 at ``ports_of(instance)``) and run
     the swarm until Ctrl-C, SIGTERM or ``--duration``; returns the exit status."""
-    from mavlink_bridge.adsb import send_traffic
     from mavlink_bridge.bridge import MavlinkBridge
     from mavlink_bridge.dialect import dialect_named
     from mavlink_bridge.links import LinkSpec
     from mavlink_bridge.router import SharedPort
     from vfc.app.recording import served_logs, start_log
-    from vfc.app.run import reboot_vehicle
 
     dialect = dialect_named("ardupilot")
     swarm, per_vehicle = build_swarm(opts)
@@ -226,44 +273,18 @@ def run_swarm(opts: SwarmOptions, out=sys.stdout, ports_of: Callable[[int], tupl
         stop["now"] = True
 
     previous = signal.signal(signal.SIGTERM, on_signal)
-    adsb_ticks = round(swarm.base_rate) // swarm.ctrl_ticks * swarm.ctrl_ticks   # about 1 simulated s
-    socks = list({link.sock.fileno(): link.sock for m in members for link in m.bridge.links}.values())
+    loop = _SwarmLoop(swarm, members, out, opts.adsb, SwarmPoll([m.bridge for m in members], shared))
     pacer = Pacer(opts.base.speedup)
     end = opts.base.duration
-
-    def idle(seconds: float) -> None:
-        select.select(socks, [], [], seconds)
-        for m in members:
-            m.bridge.pump()
-
-    def reboots() -> None:
-        for index, m in enumerate(members):
-            if not m.bridge.reboot_requested:
-                continue
-            if m.logger is not None:
-                m.logger.close()
-            sim = reboot_vehicle(m.bridge, m.opts)
-            swarm.replace(index, sim)
-            m.logger = m.holder["now"] = start_log(sim, m.opts, _sysid(m.opts), m.bridge)
-            print(f"\nvfc: sysid {m.opts.sysid} rebooted" + (f"; log {m.logger.path}" if m.logger else ""),
-                  file=out, flush=True)
-
     wall0 = time.monotonic()
     try:
-        while not stop["now"] and (end is None or swarm.time < end):
-            delay = pacer.wait(swarm.time)
-            if delay > 0.0005:
-                idle(min(delay, 0.05))
-                continue
-            swarm.step()
-            reboots()
-            if opts.adsb and swarm.tick % adsb_ticks == 0:
-                for m, traffic in zip(members, traffic_of(swarm)):
-                    send_traffic(m.bridge, traffic)
+        run_paced(loop, pacer, lambda: stop["now"] or (end is not None and swarm.time >= end), loop.poll.wait,
+                  wake_period=lambda: SWARM_WAKE_PERIOD)
     except KeyboardInterrupt:
         pass
     finally:
         signal.signal(signal.SIGTERM, previous)
+        loop.poll.close()
         _close(members, shared)
     wall = time.monotonic() - wall0
     print(f"vfc: swarm stopped at t = {swarm.time:.1f} s ({swarm.time / max(wall, 1e-9):.1f}x real time), "
