@@ -192,38 +192,46 @@ class Swarm:
     def _refresh_reach(self) -> None:
         self._radii = [sim.airframe.arm_length for sim in self.sims]
         self._max_reach = 2.0 * max(self._radii)
+        self._quads = [sim.quad for sim in self.sims]
         self._origin_list = [tuple(float(c) for c in o) for o in self.origins]
-
-    def _points(self) -> list[tuple[float, float, float]]:
-        return [(o[0] + p[0], o[1] + p[1], o[2] + p[2])
-                for o, p in zip(self._origin_list, [sim.quad.position for sim in self.sims])]
 
     def _overlaps(self) -> list[tuple[int, int, float]]:
         """Pairs (i < j) whose spheres overlap now, with their distance: sort and sweep along the axis (east or
-        north) of the larger spread, re-chosen once a second, so a spread-out swarm costs about N
-        comparisons a tick instead of N^2 / 2."""
-        pts = self._points()
+        north) of the larger spread, re-chosen once a second. A pair within reach along the axis has every
+        pair between them in the sorted order within reach too, so only the vehicles whose next one in the
+        order is within reach start a sweep: a spread-out swarm costs one nearly sorted sort and one pass of
+        N subtractions a tick, instead of N^2 / 2 distances."""
+        quads, origins = self._quads, self._origin_list
         if self.tick % self._axis_period == 0:
+            pts = self._world_points()
             spread = [max(p[k] for p in pts) - min(p[k] for p in pts) for k in (0, 1)]
             self._axis = 0 if spread[0] >= spread[1] else 1
-        axis, reach, radii = self._axis, self._max_reach, self._radii
-        n = len(pts)
-        order = sorted(range(n), key=lambda i: pts[i][axis])
-        hits = []
-        for k in range(n):
+        axis, reach = self._axis, self._max_reach
+        along = [o[axis] + q.position[axis] for o, q in zip(origins, quads)]
+        order = sorted(range(len(along)), key=along.__getitem__)
+        ranked = [along[i] for i in order]
+        starts = [k for k in range(len(ranked) - 1) if ranked[k + 1] - ranked[k] < reach]
+        if not starts:
+            return []
+        pts, radii, hits = self._world_points(), self._radii, []
+        for k in starts:
             i = order[k]
             pi = pts[i]
-            for m in range(k + 1, n):
+            for m in range(k + 1, len(order)):
+                if ranked[m] - ranked[k] >= reach:
+                    break
                 j = order[m]
                 pj = pts[j]
-                if pj[axis] - pi[axis] >= reach:
-                    break
                 dx, dy, dz = pj[0] - pi[0], pj[1] - pi[1], pj[2] - pi[2]
                 d2 = dx * dx + dy * dy + dz * dz
                 r = radii[i] + radii[j]
                 if d2 < r * r:
                     hits.append((min(i, j), max(i, j), math.sqrt(d2)))
         return sorted(hits)
+
+    def _world_points(self) -> list[tuple[float, float, float]]:
+        return [(o[0] + p[0], o[1] + p[1], o[2] + p[2])
+                for o, p in zip(self._origin_list, [q.position for q in self._quads])]
 
     def _check_collisions(self) -> None:
         for i, j, distance in self._overlaps():
