@@ -70,7 +70,8 @@ def run_paced(sim: Stepped, pacer: Pacer, stop: Callable[[], bool],
               idle: Callable[[float], None] = time.sleep, on_second: Callable[[], None] | None = None,
               wake_period: Callable[[], float] = lambda: WAKE_PERIOD) -> None:
     """Step ``sim`` (a ``Stepped``) paced by ``pacer`` until ``stop()``: every due tick at once, then
-    ``idle(seconds)`` (which may return early) until the tick ``wake_period()`` seconds of wall time later is due (module docstring)."""
+    ``idle(seconds)`` (which may return early) until the tick ``wake_period()`` seconds of wall time later is
+    due (module docstring)."""
     next_second = math.floor(sim.time) + 1.0
     while not stop():
         if pacer.wait(sim.time) > 0.0:
