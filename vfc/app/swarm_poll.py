@@ -43,9 +43,9 @@ class SwarmPoll:
         if shared is not None:
             self._selector.register(shared.sock.fileno(), selectors.EVENT_READ, None)
 
-    def wait(self, seconds: float) -> bool:
+    def wait(self, seconds: float) -> None:
         """Wait up to ``seconds`` of wall time for a datagram (0: just look); every bridge with one waiting
-        runs a receiving round. True if any did."""
+        runs a receiving round."""
         ready: dict[int, MavlinkBridge] = {}
         for key, _ in self._selector.select(seconds):
             if key.data is None:   # the shared port: read it once, route, then the vehicles it was for
@@ -60,7 +60,6 @@ class SwarmPoll:
                     ready[id(bridge)] = bridge
         for bridge in ready.values():
             bridge.pump(receive=True)
-        return bool(ready)
 
     def close(self) -> None:
         """Forget the sockets (the bridges close them)."""
