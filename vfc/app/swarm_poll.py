@@ -20,7 +20,7 @@ if TYPE_CHECKING:
     from mavlink_bridge.bridge import MavlinkBridge
     from mavlink_bridge.router import SharedPort
 
-OWN_RECEIVE_PERIOD = 0.05   # s of wall time between a swarm bridge's own socket reads and protocol timers
+OWN_RECEIVE_PERIOD = 0.1    # s of wall time between a swarm bridge's own socket reads and protocol timers
 
 
 class SwarmPoll:
