@@ -1,8 +1,8 @@
 """A swarm in one process (``vfc swarm``'s loop, ``vfc.app.swarm.run_swarm``) against N separate ``vfc run``
 processes: real-time factor, CPU per vehicle, memory per added vehicle.
 
-    .venv/bin/python benchmarks/bench_swarm.py [--sizes 1,10,30,100] [--processes 1,10] [--seconds 30]
-                                               [--paced-seconds 20] [--no-write]
+    .venv/bin/python benchmarks/bench_swarm.py [--sizes 1,10,30,100] [--processes 1,10,30,100] [--seconds 30]
+                                               [--paced-seconds 20] [--paced-counts 10,100] [--no-write]
 
 Every configuration runs in a fresh child process (so its peak RSS, ``ru_maxrss`` from ``wait4``, is its own),
 headless and unlogged: each vehicle has its full MAVLink bridge streaming its default telemetry to one sink
@@ -15,8 +15,9 @@ socket nobody reads (no ground station answers, so nothing is requested), at ``-
 * N separate ``vfc run --speedup max`` processes at once, the same figures (their CPU includes each
   process's start: imports and building the vehicle; the figure without it, N processes run for 0.01
   simulated s subtracted, is given too);
-* a paced swarm (``--speedup 1`` for ``--paced-seconds`` of wall time): its CPU share per vehicle, what
-  pacing, socket polls and idle work add at real time.
+* paced swarms (``--speedup 1`` for ``--paced-seconds`` of wall time, one per ``--paced-counts``): the
+  real-time factor reached and the CPU share per vehicle, what pacing, socket polls and idle work add at real
+  time.
 
 Results go to BENCHMARKS.md, section "## Swarm".
 """
@@ -115,10 +116,10 @@ def processes_run(count: int, seconds: float) -> dict[str, float]:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", default="1,10,30,100")
-    parser.add_argument("--processes", default="1,10")
+    parser.add_argument("--processes", default="1,10,30,100")
     parser.add_argument("--seconds", type=float, default=30.0, help="simulated seconds per run")
     parser.add_argument("--paced-seconds", type=float, default=20.0, help="wall seconds of the paced swarm")
-    parser.add_argument("--paced-count", type=int, default=10)
+    parser.add_argument("--paced-counts", default="10,100", help="sizes of the paced swarms")
     parser.add_argument("--no-write", action="store_true")
     parser.add_argument("--child", nargs=4, help=argparse.SUPPRESS)
     args = parser.parse_args()
@@ -132,13 +133,14 @@ def main() -> int:
     counts = [int(s) for s in args.processes.split(",")]
     starts = {n: processes_run(n, 0.0) for n in counts}
     separate = [processes_run(n, args.seconds) for n in counts]
-    paced = swarm_run(args.paced_count, args.paced_seconds, speedup=1.0)
+    paced_runs = [swarm_run(int(n), args.paced_seconds, speedup=1.0) for n in args.paced_counts.split(",")]
     one = swarms[0]
     load_after = _load()
     lines = [
         "Command: `.venv/bin/python benchmarks/bench_swarm.py "
         f"--sizes {args.sizes} --processes {args.processes} --seconds {args.seconds:g} "
-        f"--paced-seconds {args.paced_seconds:g}` (one run per row; each in a fresh child process; "
+        f"--paced-seconds {args.paced_seconds:g} --paced-counts {args.paced_counts}` (one run per row; each in a "
+        "fresh child process; "
         "headless, no log; every vehicle with its MAVLink bridge streaming its default telemetry to a sink "
         "nobody reads; vehicles on the ground after boot, the estimator aligning, then idle on the ground).",
         "",
@@ -162,9 +164,10 @@ def main() -> int:
                      f"{r['wall']:.2f} | {r['sim'] / r['wall']:.1f}x | {r['n'] * r['sim'] / r['wall']:.1f} | "
                      f"{r['cpu'] / (r['n'] * r['sim']):.2%} ({net:.2%} without start-up) | "
                      f"{r['rss_kib'] / 1024:.0f} MB each | {r['rss_kib'] / 1024:.0f} MB |")
-    lines.append(f"| paced swarm, `--speedup 1` | {paced['n']} | {paced['sim']:g} | {paced['wall']:.2f} | "
-                 f"{paced['sim'] / paced['wall']:.2f}x | {paced['n'] * paced['sim'] / paced['wall']:.1f} | "
-                 f"{paced['cpu'] / (paced['n'] * paced['sim']):.2%} | {paced['rss_kib'] / 1024:.0f} MB | - |")
+    for paced in paced_runs:
+        lines.append(f"| paced swarm, `--speedup 1` | {paced['n']} | {paced['sim']:g} | {paced['wall']:.2f} | "
+                     f"{paced['sim'] / paced['wall']:.2f}x | {paced['n'] * paced['sim'] / paced['wall']:.1f} | "
+                     f"{paced['cpu'] / (paced['n'] * paced['sim']):.2%} | {paced['rss_kib'] / 1024:.0f} MB | - |")
     by_n = {r["n"]: r for r in swarms}
     ratios = []
     for r in separate:
