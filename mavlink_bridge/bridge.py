@@ -23,7 +23,7 @@ from mavlink_bridge import telemetry as tm
 from mavlink_bridge.commands import CommandHandler, from_int, from_long
 from mavlink_bridge.dialect import ARDUPILOT, Dialect
 from mavlink_bridge.ftp import FtpServer, Op
-from mavlink_bridge.links import LinkSpec, Peer, UdpLink
+from mavlink_bridge.links import LinkSpec, Peer
 from mavlink_bridge.log_transfer import LogServer
 from mavlink_bridge.logfiles import LogDirectory
 from mavlink_bridge.mission_protocol import MissionServer
@@ -33,6 +33,7 @@ from mavlink_bridge.pacing import PacedStreams
 from mavlink_bridge.param_file import PackedParam
 from mavlink_bridge.params import ParamServer, mav_param_type
 from mavlink_bridge.signing import DropReporter, Signing
+from mavlink_bridge.tcp_links import open_link
 from vfc import __version__
 from vfc.types import CommandResult, Event, Mode, Result, Severity
 from vfc.vehicle import Vehicle
@@ -80,7 +81,7 @@ class MavlinkBridge:
         self.sysid, self.compid, self.instance = sysid, compid, instance
         self.clock = clock
         self.watch_gcs_link = watch_gcs_link
-        self.links = [UdpLink(spec) for spec in links]
+        self.links = [open_link(spec) for spec in links]
         self.packer = mav.MAVLink(None, sysid, compid)
         self.signing = Signing(self.packer, signing_key)
         self._drops = DropReporter()

@@ -3,6 +3,7 @@
 * ``udpout:HOST:PORT`` sends to a listening ground station (QGroundControl and MAVProxy listen on 14550,
   MAVSDK and API scripts on 14540) from an ephemeral local port, and answers whoever replies to it.
 * ``udpin:HOST:PORT`` binds HOST:PORT and serves whoever sends to it.
+* ``tcpin:HOST:PORT`` and ``tcp:HOST:PORT``: TCP, as ArduPilot SITL's serial ports (``mavlink_bridge.tcp_links``).
 
 Every address a datagram came from becomes a peer and receives every stream (so several ground stations
 see the same vehicle). By default nothing listens beyond 127.0.0.1; binding another address is the user's
@@ -33,7 +34,7 @@ class LinkError(ValueError):
 class LinkSpec:
     """A parsed ``--mavlink`` URL."""
 
-    kind: str   # "udpout" or "udpin"
+    kind: str   # "udpout", "udpin", "tcpin" or "tcp" (LINK_KINDS)
     host: str
     port: int
 
@@ -43,11 +44,15 @@ class LinkSpec:
         return f"{self.kind}:{self.host}:{self.port}"
 
 
+LINK_KINDS = ("udpout", "udpin", "tcpin", "tcp")
+
+
 def parse_link_url(url: str) -> LinkSpec:
-    """Parse ``udpout:HOST:PORT`` or ``udpin:HOST:PORT`` (errors name the URL and the bad part)."""
+    """Parse ``KIND:HOST:PORT``, KIND one of LINK_KINDS (errors name the URL and the bad part)."""
     parts = url.split(":")
-    if len(parts) != 3 or parts[0] not in ("udpout", "udpin"):
-        raise LinkError(f"--mavlink {url!r}: expected udpout:HOST:PORT or udpin:HOST:PORT")
+    if len(parts) != 3 or parts[0] not in LINK_KINDS:
+        raise LinkError(f"--mavlink {url!r}: expected udpout:HOST:PORT, udpin:HOST:PORT, tcpin:HOST:PORT or "
+                        "tcp:HOST:PORT")
     kind, host, port_text = parts
     try:
         port = int(port_text)

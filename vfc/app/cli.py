@@ -237,6 +237,9 @@ def _cmd_replay(args: argparse.Namespace) -> int:
                              "only")
         return resim_command(args.log)
     links = [parse_link_url(url) for url in args.mavlink]
+    for link in links:
+        if link.kind not in ("udpout", "udpin"):
+            raise LinkError(f"--mavlink {link.url}: vfc replay re-streams over UDP only (udpout or udpin)")
     return replay_command(args.log, args.speed or 1.0, links, args.start, args.end)
 
 
@@ -369,8 +372,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("run", help="start a simulated vehicle on MAVLink")
     _add_sim_options(p, 1.0)
     p.add_argument("--mavlink", action="append", default=[], metavar="URL",
-                   help="udpout:HOST:PORT or udpin:HOST:PORT (repeatable; replaces the default links "
-                        "udpout:127.0.0.1:14550 and udpout:127.0.0.1:14540)")
+                   help="udpout:HOST:PORT, udpin:HOST:PORT, tcpin:HOST:PORT (a TCP server, as ArduPilot "
+                        "SITL's SERIAL0 on 5760) or tcp:HOST:PORT (connect out) (repeatable; replaces the "
+                        "default links udpout:127.0.0.1:14550 and udpout:127.0.0.1:14540)")
     p.add_argument("--flavour", choices=("ardupilot", "px4"), default="ardupilot",
                    help="MAVLink dialect: ardupilot (ArduCopter's modes, mission item 0 = home, C-cast "
                         "parameters) or px4 (PX4's modes, commands, OFFBOARD, missions from item 0, "
