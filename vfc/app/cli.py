@@ -150,6 +150,22 @@ def _add_signing_options(p: argparse.ArgumentParser) -> None:
                       metavar="PATH", help="read the signing key (64 hex digits on one line) from PATH")
 
 
+def _add_vehicle_options(p: argparse.ArgumentParser, links_help: str) -> None:
+    """What every MAVLink vehicle of ``vfc run`` and ``vfc swarm`` takes: its links (``links_help`` says how
+    they combine with the defaults), flavour, signing key and whether logs may be erased."""
+    p.add_argument("--mavlink", action="append", default=[], metavar="URL",
+                   help="udpout:HOST:PORT, udpin:HOST:PORT, tcpin:HOST:PORT (a TCP server, as ArduPilot "
+                        "SITL's SERIAL0 on 5760) or tcp:HOST:PORT (connect out) " + links_help)
+    p.add_argument("--flavour", choices=("ardupilot", "px4"), default="ardupilot",
+                   help="MAVLink dialect: ardupilot (ArduCopter's modes, mission item 0 = home, C-cast "
+                        "parameters) or px4 (PX4's modes, commands, OFFBOARD, missions from item 0, "
+                        "parameter names and byte-wise values, PX4 SITL's ports); the same vehicle")
+    _add_signing_options(p)
+    p.add_argument("--allow-log-erase", action="store_true",
+                   help="let ground stations delete logs of the log directory (LOG_ERASE, MAVLink FTP remove); "
+                        "without it the logs are served read-only and nothing is ever deleted")
+
+
 def _add_sim_options(p: argparse.ArgumentParser, default_speedup: float) -> None:
     p.add_argument("--airframe", type=_airframe, default="luukkonen2011", help="airframe preset")
     p.add_argument("--speedup", type=parse_speedup, default=default_speedup,
@@ -371,22 +387,12 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("run", help="start a simulated vehicle on MAVLink")
     _add_sim_options(p, 1.0)
-    p.add_argument("--mavlink", action="append", default=[], metavar="URL",
-                   help="udpout:HOST:PORT, udpin:HOST:PORT, tcpin:HOST:PORT (a TCP server, as ArduPilot "
-                        "SITL's SERIAL0 on 5760) or tcp:HOST:PORT (connect out) (repeatable; replaces the "
-                        "default links udpout:127.0.0.1:14550 and udpout:127.0.0.1:14540)")
-    p.add_argument("--flavour", choices=("ardupilot", "px4"), default="ardupilot",
-                   help="MAVLink dialect: ardupilot (ArduCopter's modes, mission item 0 = home, C-cast "
-                        "parameters) or px4 (PX4's modes, commands, OFFBOARD, missions from item 0, "
-                        "parameter names and byte-wise values, PX4 SITL's ports); the same vehicle")
+    _add_vehicle_options(p, "(repeatable; replaces the default links udpout:127.0.0.1:14550 and "
+                            "udpout:127.0.0.1:14540)")
     p.add_argument("--instance", type=_int_range("--instance", 0, 200), default=0,
                    help="vehicle instance: sets sysid N+1 and shifts the default ports, by 10*N (ardupilot) "
                         "or, as PX4 SITL, the API port only, by N up to 14549 (px4)")
     p.add_argument("--sysid", type=_int_range("--sysid", 1, 255), default=None, help="MAVLink system id")
-    _add_signing_options(p)
-    p.add_argument("--allow-log-erase", action="store_true",
-                   help="let ground stations delete logs of the log directory (LOG_ERASE, MAVLink FTP remove); "
-                        "without it the logs are served read-only and nothing is ever deleted")
     p.set_defaults(func=_cmd_run)
     p = sub.add_parser("fly", help="fly a mission file headless: arm, fly, land")
     p.add_argument("mission", help="QGroundControl .plan or QGC WPL 110 file")
@@ -408,7 +414,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_sweep_commands(sub)
     from vfc.app.swarm_cli import add_swarm_command
 
-    add_swarm_command(sub, _add_sim_options, _options, _int_range, _join_list_values)
+    add_swarm_command(sub, _add_sim_options, _add_vehicle_options, _options, _int_range, _join_list_values)
     return parser
 
 

@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING, Any
 
 from sim.environment import WindModel
 from sim.geodesy import Home, LocalTangentPlane
-from vfc.app.options import DEFAULT_HOME, RunOptions, build_simulation
+from vfc.app.options import DEFAULT_HOME, RunOptions, build_simulation, registry_for
 from vfc.app.pacing import Pacer, run_paced
 from vfc.app.swarm_poll import SwarmPoll
 from vfc.sitl.placement import Offset, PlacementError, offset_line, read_swarm_file, spawn_homes
@@ -76,6 +76,12 @@ def offsets_of(opts: SwarmOptions) -> list[Offset]:
     return offset_line(opts.count, *opts.offset_line)
 
 
+def base_location(opts: SwarmOptions) -> tuple[float, ...]:
+    """Where the swarm is placed from: ``--home``, else the flavour's SITL home (ArduPilot's CMAC field, PX4's
+    Zurich field)."""
+    return opts.base.home or registry_for(opts.base.flavour, opts.base.airframe)[1]
+
+
 def vehicle_options(opts: SwarmOptions) -> list[RunOptions]:
     """Vehicle k's own ``RunOptions``: instance I + k, sysid I + k + 1, its home, seed, airframe, params."""
     base = opts.base
@@ -83,7 +89,7 @@ def vehicle_options(opts: SwarmOptions) -> list[RunOptions]:
     if unknown:
         raise PlacementError(f"--vehicle: instance {unknown[0]} is not one of this swarm's "
                              f"({base.instance}..{base.instance + opts.count - 1})")
-    homes = spawn_homes(base.home or DEFAULT_HOME, offsets_of(opts))
+    homes = spawn_homes(base_location(opts), offsets_of(opts))
     out = []
     for k, home in enumerate(homes):
         instance = base.instance + k
@@ -95,14 +101,33 @@ def vehicle_options(opts: SwarmOptions) -> list[RunOptions]:
                            airframe=own.get("airframe", base.airframe),
                            params_file=own.get("params", base.params_file),
                            seed=int(own["seed"]) if "seed" in own else base.seed + k,
-                           mavlink=[], extra_params={**base.extra_params, "SYSID_THISMAV": sysid},
+                           mavlink=[shifted_url(url, 10 * k) for url in base.mavlink],
+                           extra_params={**base.extra_params, "SYSID_THISMAV": sysid},
                            faults=list(base.faults)))
     return out
+
+
+def shifted_url(url: str, offset: int) -> str:
+    """A ``--mavlink`` URL with its port + ``offset`` (vehicle k of a swarm: + 10 k); a port beyond 65535 is a
+    ``LinkError`` naming the URL."""
+    from mavlink_bridge.links import parse_link_url
+
+    spec = parse_link_url(url)
+    return parse_link_url(f"{spec.kind}:{spec.host}:{spec.port + offset}").url
 
 
 def instance_ports(instance: int) -> tuple[int, int]:
     """The UDP ports instance ``instance`` sends to on 127.0.0.1: 14550 + 10 i and 14551 + 10 i (module doc)."""
     return 14550 + 10 * instance, 14551 + 10 * instance
+
+
+def px4_instance_ports(instance: int) -> tuple[int, int]:
+    """PX4 SITL's ports of instance ``instance`` (``mavlink_bridge.links.default_links``): 14550 for every
+    instance (the ground station sees them all there) and 14540 + i (14549 from instance 10)."""
+    from mavlink_bridge.links import default_links
+
+    gcs, api = default_links(instance, "px4")
+    return gcs.port, api.port
 
 
 def wind_of(opts: RunOptions) -> WindModel:
@@ -116,7 +141,7 @@ def wind_of(opts: RunOptions) -> WindModel:
 def build_swarm(opts: SwarmOptions) -> tuple[Swarm, list[RunOptions]]:
     """The swarm (no sockets, no logs) and each vehicle's options: the in-process Python API."""
     per_vehicle = vehicle_options(opts)
-    base_home = opts.base.home or DEFAULT_HOME
+    base_home = base_location(opts)
     swarm = Swarm([build_simulation(o) for o in per_vehicle], origin=Home(*base_home[:3]),
                   wind=wind_of(opts.base), wind_seed=opts.base.seed, collisions=opts.collisions)
     return swarm, per_vehicle
@@ -217,16 +242,19 @@ class _SwarmLoop:
                   file=self.out, flush=True)
 
 
-def run_swarm(opts: SwarmOptions, out=sys.stdout, ports_of: Callable[[int], tuple[int, ...]] = instance_ports) -> int:
-    """``vfc swarm``: start every vehicle on its links (udpout to 127.0.0.1 at ``ports_of(instance)``) and run
-    the swarm until Ctrl-C, SIGTERM or ``--duration``; returns the exit status."""
+def run_swarm(opts: SwarmOptions, out=sys.stdout, ports_of: Callable[[int], tuple[int, ...]] | None = None) -> int:
+    """``vfc swarm``: start every vehicle on its links (its ``--mavlink`` URLs, else udpout to 127.0.0.1 at
+    ``ports_of(instance)``, by default the flavour's per-instance ports) and run the swarm until Ctrl-C,
+    SIGTERM or ``--duration``; returns the exit status."""
     from mavlink_bridge.bridge import MavlinkBridge
     from mavlink_bridge.dialect import dialect_named
-    from mavlink_bridge.links import LinkSpec
+    from mavlink_bridge.links import LinkSpec, parse_link_url
     from mavlink_bridge.router import SharedPort
     from vfc.app.recording import served_logs, start_log
 
-    dialect = dialect_named("ardupilot")
+    dialect = dialect_named(opts.base.flavour)
+    if ports_of is None:
+        ports_of = px4_instance_ports if dialect.name == "px4" else instance_ports
     swarm, per_vehicle = build_swarm(opts)
     members: list[_Member] = []
     shared = None if opts.shared_port is None else SharedPort(LinkSpec("udpin", "127.0.0.1", opts.shared_port))
@@ -234,8 +262,9 @@ def run_swarm(opts: SwarmOptions, out=sys.stdout, ports_of: Callable[[int], tupl
         for sim, vopts in zip(swarm.sims, per_vehicle):
             holder: dict[str, Any] = {"now": None}
             sysid = _sysid(vopts)
-            links = [LinkSpec("udpout", "127.0.0.1", port) for port in ports_of(vopts.instance)]
-            bridge = MavlinkBridge(sim.vehicle, links, dialect=dialect,
+            links = [parse_link_url(url) for url in vopts.mavlink] or \
+                [LinkSpec("udpout", "127.0.0.1", port) for port in ports_of(vopts.instance)]
+            bridge = MavlinkBridge(sim.vehicle, links, dialect=dialect, signing_key=vopts.signing_key,
                                    sysid=sysid, instance=vopts.instance,
                                    log_files=served_logs(vopts, lambda h=holder: h["now"]))  # type: ignore[misc]  # default-bound holder
             if shared is not None:
@@ -255,8 +284,9 @@ def run_swarm(opts: SwarmOptions, out=sys.stdout, ports_of: Callable[[int], tupl
     swarm.listeners.append(on_collision)
 
     speed = "max" if not math.isfinite(opts.base.speedup) else f"{opts.base.speedup:g}"
-    print(f"vfc: swarm of {len(members)} vehicles, one clock, speedup {speed}, collisions "
-          f"{'on' if opts.collisions else 'off'}", file=out)
+    print(f"vfc: swarm of {len(members)} vehicles, one clock, speedup {speed}, flavour {dialect.name}, "
+          f"collisions {'on' if opts.collisions else 'off'}"
+          + (", signing on (every vehicle)" if opts.base.signing_key is not None else ""), file=out)
     if shared is not None:
         print(f"vfc: shared port {shared.spec.url}: every vehicle, routed by target sysid", file=out)
     for m in members:

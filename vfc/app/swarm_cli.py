@@ -44,20 +44,26 @@ def parse_vehicle_override(text: str) -> tuple[int, dict[str, str]]:
     return instance, values
 
 
-def add_swarm_command(sub, add_sim_options, options_of, int_range, normalize_argv=list) -> None:
+def add_swarm_command(sub, add_sim_options, add_vehicle_options, options_of, int_range,
+                      normalize_argv=list) -> None:
     """Add ``vfc swarm`` to the subcommands ``sub`` with the command line's own helpers (``vfc.app.cli``, which
-    imports this module): ``add_sim_options(parser, default_speedup)`` adds the options shared with ``vfc
-    run``, ``options_of(args)`` turns them into ``RunOptions``, ``int_range(flag, lo, hi)`` parses an integer,
+    imports this module): ``add_sim_options(parser, default_speedup)`` and ``add_vehicle_options(parser,
+    links_help)`` add the options shared with ``vfc run`` (the simulation's; each vehicle's links, flavour,
+    signing key), ``options_of(args)`` turns them into ``RunOptions``, ``int_range(flag, lo, hi)`` parses an integer,
     ``normalize_argv(argv)`` prepares arguments as the command line does before parsing (for ``--resim``,
     which parses the logged command line again)."""
     p = sub.add_parser("swarm", help="run N vehicles in one process on one clock, each on MAVLink",
                        description="N vehicles in one process on one clock, each a complete MAVLink vehicle on "
                                    "ArduPilot's per-instance ports (README: Swarms)")
     add_sim_options(p, 1.0)
+    add_vehicle_options(p, "for every vehicle, its port + 10 k for the swarm's vehicle k (repeatable; replaces "
+                           "the default links; tcpin:127.0.0.1:5760 = ArduPilot SITL's SERIAL0 of each "
+                           "instance from 0); one signing key for all")
     p.add_argument("--count", type=int_range("--count", 1, 255), default=1, help="number of vehicles")
     p.add_argument("--instance", "-I", type=int_range("--instance", 0, 254), default=0,
-                   help="first vehicle's instance (sysid instance + 1; sends to ports 14550 + 10 instance and "
-                        "14551 + 10 instance); the others follow")
+                   help="first vehicle's instance (sysid instance + 1; by default sends to ports 14550 + 10 "
+                        "instance and 14551 + 10 instance, px4: to 14550 and 14540 + instance as PX4 SITL); the "
+                        "others follow")
     place = p.add_mutually_exclusive_group()
     place.add_argument("--auto-offset-line", dest="offset_line", type=_offset_line, default=DEFAULT_OFFSET_LINE,
                        metavar="BEARING,DIST", help="vehicles on a line along compass BEARING, DIST metres apart "

@@ -23,8 +23,7 @@ import logs
 from logs.reader import FlightLog
 from sim.geodesy import Home
 from vfc.app import resim
-from vfc.app.options import DEFAULT_HOME
-from vfc.app.swarm import SwarmOptions, vehicle_options, wind_of
+from vfc.app.swarm import SwarmOptions, base_location, vehicle_options, wind_of
 from vfc.sitl.swarm import Swarm
 
 
@@ -65,7 +64,7 @@ def resimulate_swarm(paths: list[str], parse: Callable[[list[str]], SwarmOptions
         sims.append(sim)
         checks.append(resim.StateCheck(flight, sim, stop_when_done=False))
         feeders.append(resim.Feeder(flight, sim, run_opts))
-    base = opts.base.home or DEFAULT_HOME
+    base = base_location(opts)
     swarm = Swarm(sims, origin=Home(*base[:3]), wind=wind_of(opts.base), wind_seed=opts.base.seed,
                   collisions=opts.collisions)
     notes: list[str] = []
