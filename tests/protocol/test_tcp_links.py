@@ -215,3 +215,34 @@ def test_frames_are_cut_whole_from_any_split_and_garbage_is_skipped():
         frames = buf.feed(stream[:cut]) + buf.feed(stream[cut:])
         assert frames == [v2, v1, signed, v2], cut
         assert buf.dropped == 5
+
+
+def test_mavproxy_over_tcp_as_sim_vehicle_connects(tcp_vehicle, tmp_path: Path):
+    """MAVProxy ``--master tcp:127.0.0.1:PORT``, as sim_vehicle.py starts it: it detects the vehicle, loads
+    every parameter (by MAVLink FTP, @PARAM/param.pck, over the stream), switches to GUIDED and arms."""
+    from test_mavproxy import MAVPROXY, MavproxyConsole
+
+    if not MAVPROXY.exists():
+        pytest.skip(f"MAVProxy is not installed ({MAVPROXY} missing)")
+    vehicle, port = tcp_vehicle
+    mp = MavproxyConsole(f"tcp:127.0.0.1:{port}", tmp_path)
+    try:
+        timeout = 30.0
+        mp.expect(r"Detected vehicle 1:1", timeout)
+        params = int(mp.expect(r"Received (\d+) parameters \(ftp\)", timeout).group(1))
+        assert params > 100
+        mark = mp.send("mode guided")
+        mp.expect(r"GUIDED> ", timeout, mark)
+        deadline = time.monotonic() + 60
+        armed = False
+        while not armed and time.monotonic() < deadline:   # until the pre-arm checks pass (the estimator)
+            mark = mp.send("arm throttle")
+            try:
+                mp.expect(r"(^|> )ARMED\b", 5, mark)
+                armed = True
+            except pytest.fail.Exception:
+                continue
+        assert armed, "\n".join(mp.lines[-40:])
+    finally:
+        mp.close()
+    assert vehicle.running(), vehicle.describe()
