@@ -159,20 +159,25 @@ class _Member:
 
 
 def traffic_of(swarm: Swarm) -> list[list]:
-    """For each vehicle, the others as their transponders report them (their own position estimates)."""
-    from mavlink_bridge.adsb import Traffic
+    """For each vehicle, the others its receiver keeps (``mavlink_bridge.adsb.heard``: within LIST_RADIUS, the
+    LIST_MAX nearest) as their transponders report them (their own position estimates). Each vehicle's
+    report is made once a pass and the distances are compared before any report is made for a receiver, so a
+    pass costs N reports and N^2 distances, not N^2 reports."""
+    from mavlink_bridge.adsb import LIST_MAX, LIST_RADIUS, Traffic
 
-    states = []
+    reports, worlds = [], []
     for sim, origin in zip(swarm.sims, swarm.origins):
         status = sim.vehicle.status()
         e, n, u = status.position
         lat, lon, alt = LocalTangentPlane(sim.config.home).geodetic_from_enu(e, n, u)
-        world = (origin[0] + e, origin[1] + n, origin[2] + u)
+        worlds.append((float(origin[0] + e), float(origin[1] + n), float(origin[2] + u)))
         vx, vy, vz = status.velocity
-        states.append((int(sim.params["SYSID_THISMAV"]), lat, lon, alt, (vx, vy, vz), world))
-    return [[Traffic(sysid, lat, lon, alt, vel, math.dist(world, mine[5]))
-             for j, (sysid, lat, lon, alt, vel, world) in enumerate(states) if j != i]
-            for i, mine in enumerate(states)]
+        reports.append((int(sim.params["SYSID_THISMAV"]), lat, lon, alt, (vx, vy, vz)))
+    out = []
+    for i, mine in enumerate(worlds):
+        near = sorted((d, j) for j, w in enumerate(worlds) if j != i and (d := math.dist(mine, w)) <= LIST_RADIUS)
+        out.append([Traffic(*reports[j], distance=d) for d, j in near[:LIST_MAX]])
+    return out
 
 
 def _sysid(opts: RunOptions) -> int:
