@@ -145,7 +145,7 @@ def main() -> int:
         "nobody reads; vehicles on the ground after boot, the estimator aligning, then idle on the ground).",
         "",
         *machine_lines(),
-        "- load: shared by 7 helpers' sessions at once (tests and benchmarks of their own), so absolute "
+        "- load: shared with the other helpers' sessions (tests and benchmarks of their own), so absolute "
         f"figures are pessimistic; the ratios are within one run; 1-minute load average {load_before} at the "
         f"start, {load_after} at the end",
         "",
@@ -189,14 +189,15 @@ def main() -> int:
                  f"{(by_n[100]['rss_kib'] - one['rss_kib']) / 99 / 1024:.2f} MB per added vehicle"
                  if 100 in by_n else "N = 100 not run") + "."]
     lines += ["", "How to read it: on a machine this loaded the wall-clock columns measure the other sessions as much "
-              "as the swarm (a swarm of 100 got a small share of the two cores); the CPU columns are the swarm's "
-              "own. In one process a vehicle costs about what it costs alone (the tick's work is per vehicle: "
-              "sensors, estimator, controller, bridge; the swarm adds the shared wind and a sort-and-sweep "
-              "collision check), so the per-vehicle CPU does not fall with N (between runs it moves with the "
-              "machine's load more than with N; the processes' figure without start-up subtracts a separately "
-              "measured start-up and is noisy to a few tenths of a percent); what the swarm saves is the "
-              "per-process start-up (about a second of CPU for imports) and, above all, memory: about 1.3-2.4 "
-              "MB per added vehicle against a whole interpreter (53 MB) per `vfc run`."]
+              "as the swarm (a swarm of 100 got a fraction of one core); the CPU columns are the swarm's own. "
+              "One process uses at most one core, so the swarm's real-time factor at N is at most 1 / (N x its CPU "
+              "per vehicle at real time): about 1 / (N x 2 %), N = 50 on an idle core. What a swarm vehicle "
+              "costs is almost all its own tick (sensors, estimator, controller, its bridge's round, its log); "
+              "the swarm's own work (one poll over every socket, the shared wind, the sort-and-sweep collision "
+              "check) is a few percent of it, so the per-vehicle CPU does not fall with N (it rises a little "
+              "with N as the caches hold fewer vehicles' state). What the swarm saves is the per-process "
+              "start-up (about a second of CPU for imports) and memory: about 1.2-2 MB per added vehicle against "
+              "a whole interpreter per `vfc run`."]
     text = "\n".join(lines)
     print(text)
     if not args.no_write:
