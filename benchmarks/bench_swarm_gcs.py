@@ -1,0 +1,170 @@
+"""A paced ``vfc swarm`` with a ground station on every vehicle and every vehicle logging: does it keep real
+time, every default telemetry stream its rate, every request an answer?
+
+    .venv/bin/python benchmarks/bench_swarm_gcs.py [--counts 10,30] [--seconds 60] [--no-write]
+
+For each N: ``vfc swarm --count N --speedup 1 --duration S --log-dir TMP --mavlink udpout:127.0.0.1:P`` in a
+child process (vehicle k sends to P + 10 k); this process is the ground station of every vehicle: it sends each
+a GCS HEARTBEAT once a second and a REQUEST_MESSAGE(AUTOPILOT_VERSION) every 5 s, reads everything, and counts
+per vehicle and message. A stream's rate is its count over the vehicle's simulated time seen on the wire (the
+first to the last ATTITUDE.time_boot_ms), compared with its default rate (``mavlink_bridge.telemetry.STREAMS``).
+The child's real-time factor is the one it prints; its CPU and peak RSS come from ``wait4``.
+
+Results go to BENCHMARKS.md, section "## Swarm with ground stations".
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import selectors
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from collections import Counter
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+os.environ["MAVLINK20"] = "1"
+
+from pymavlink.dialects.v20 import ardupilotmega as mav  # noqa: E402
+from report import machine_lines, write_section  # noqa: E402
+
+from mavlink_bridge.telemetry import STREAMS  # noqa: E402
+
+TOLERANCE = 0.10
+REQUEST_PERIOD = 5.0
+
+
+def _base_port(count: int) -> int:
+    for base in range(41000, 60000, 10 * count + 10):
+        socks = []
+        try:
+            for k in range(count):
+                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+                socks.append(s)
+                s.bind(("127.0.0.1", base + 10 * k))
+            return base
+        except OSError:
+            continue
+        finally:
+            for s in socks:
+                s.close()
+    raise RuntimeError("no free port range")
+
+
+def run(count: int, seconds: float) -> dict:
+    """One swarm of ``count`` for ``seconds`` simulated seconds with a ground station per vehicle."""
+    base = _base_port(count)
+    selector = selectors.DefaultSelector()
+    socks = []
+    for k in range(count):
+        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
+        s.bind(("127.0.0.1", base + 10 * k))
+        s.setblocking(False)
+        selector.register(s, selectors.EVENT_READ, k)
+        socks.append(s)
+    parsers = [mav.MAVLink(None, 255, 190) for _ in range(count)]
+    for p in parsers:
+        p.robust_parsing = True
+    counts = [Counter() for _ in range(count)]
+    times: list[list[int]] = [[] for _ in range(count)]
+    peers: list[tuple[str, int] | None] = [None] * count
+    requests, answers = [0] * count, [0] * count
+    with tempfile.TemporaryDirectory() as logs:
+        child = subprocess.Popen([sys.executable, "-m", "vfc", "swarm", "--count", str(count), "--speedup", "1",
+                                  "--duration", str(seconds), "--log-dir", logs,
+                                  "--mavlink", f"udpout:127.0.0.1:{base}"],
+                                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=logs)
+        packer = mav.MAVLink(None, 255, 190)
+        next_beat = next_request = time.monotonic() + 1.0
+        while True:
+            pid, status, usage = os.wait4(child.pid, os.WNOHANG)   # not child.poll(): it would reap the usage
+            if pid:
+                break
+            for key, _ in selector.select(0.05):
+                k, s = key.data, key.fileobj
+                while True:
+                    try:
+                        data, addr = s.recvfrom(65535)   # type: ignore[union-attr]
+                    except BlockingIOError:
+                        break
+                    peers[k] = addr
+                    for msg in parsers[k].parse_buffer(data) or []:
+                        kind = msg.get_type()
+                        counts[k][kind] += 1
+                        if kind == "ATTITUDE":
+                            times[k].append(msg.time_boot_ms)
+                        elif kind == "AUTOPILOT_VERSION":
+                            answers[k] += 1
+            now = time.monotonic()
+            if now >= next_beat:
+                next_beat = now + 1.0
+                beat = mav.MAVLink_heartbeat_message(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3)
+                for k, s in enumerate(socks):
+                    if peers[k] is not None:
+                        s.sendto(beat.pack(packer), peers[k])
+            if now >= next_request:
+                next_request = now + REQUEST_PERIOD
+                for k, s in enumerate(socks):
+                    if peers[k] is not None:
+                        msg = mav.MAVLink_command_long_message(k + 1, 1, mav.MAV_CMD_REQUEST_MESSAGE, 0,
+                                                               mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION, 0, 0, 0, 0,
+                                                               0, 0)
+                        s.sendto(msg.pack(packer), peers[k])
+                        requests[k] += 1
+        out = child.stdout.read() if child.stdout else ""
+    for s in socks:
+        s.close()
+    found = re.search(r"stopped at t = ([\d.]+) s \(([\d.]+)x real time\)", out)
+    rtf = float(found.group(2)) if found else float("nan")
+    names = {mid: mav.mavlink_map[mid].msgname for mid, (_, rate) in STREAMS.items() if rate > 0}
+    within = total = 0
+    worst = (0.0, "")
+    for k in range(count):
+        span = (times[k][-1] - times[k][0]) / 1000.0 if len(times[k]) > 1 else 0.0
+        for mid, name in names.items():
+            rate = STREAMS[mid][1]
+            measured = counts[k][name] / span if span > 0 else 0.0
+            err = abs(measured - rate) / rate
+            total += 1
+            within += err <= TOLERANCE
+            if err > worst[0]:
+                worst = (err, f"sysid {k + 1} {name} {measured:.2f}/s of {rate:g}/s")
+    return {"n": count, "sim": seconds, "rtf": rtf, "cpu": usage.ru_utime + usage.ru_stime,
+            "rss": usage.ru_maxrss / 1024, "within": within, "total": total, "worst": worst,
+            "requests": sum(requests), "answers": sum(answers), "status": status}
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--counts", default="10,30")
+    parser.add_argument("--seconds", type=float, default=60.0, help="simulated seconds per swarm")
+    parser.add_argument("--no-write", action="store_true")
+    args = parser.parse_args()
+    results = [run(int(n), args.seconds) for n in args.counts.split(",")]
+    lines = [f"Command: `.venv/bin/python benchmarks/bench_swarm_gcs.py --counts {args.counts} --seconds "
+             f"{args.seconds:g}` (each swarm paced at `--speedup 1`, logging, its telemetry read by one ground "
+             "station per vehicle that sends a GCS HEARTBEAT once a second and a REQUEST_MESSAGE every 5 s; "
+             "vehicles on the ground; CPU of the whole child, start-up included).", "", *machine_lines(), "",
+             "| N | simulated s | real-time factor | CPU per vehicle | peak RSS | streams within 10% | "
+             "requests answered | worst stream |", "|---:|---:|---:|---:|---:|---:|---:|---|"]
+    for r in results:
+        lines.append(f"| {r['n']} | {r['sim']:g} | {r['rtf']:.2f}x | "
+                     f"{r['cpu'] / (r['n'] * r['sim']):.2%} | "
+                     f"{r['rss']:.0f} MB | {r['within']} of {r['total']} | {r['answers']} of {r['requests']} | "
+                     f"{r['worst'][1]} ({r['worst'][0]:.1%} off) |")
+    text = "\n".join(lines)
+    print(text)
+    if not args.no_write:
+        write_section(ROOT / "BENCHMARKS.md", "## Swarm with ground stations", text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
