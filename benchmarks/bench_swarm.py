@@ -1,8 +1,8 @@
 """A swarm in one process (``vfc swarm``'s loop, ``vfc.app.swarm.run_swarm``) against N separate ``vfc run``
 processes: real-time factor, CPU per vehicle, memory per added vehicle.
 
-    .venv/bin/python benchmarks/bench_swarm.py [--sizes 1,10,30,100] [--processes 1,10] [--seconds 30]
-                                               [--paced-seconds 20] [--no-write]
+    .venv/bin/python benchmarks/bench_swarm.py [--sizes 1,10,30,100] [--processes 1,10,30,100] [--seconds 30]
+                                               [--paced-seconds 20] [--paced-counts 10,100] [--no-write]
 
 Every configuration runs in a fresh child process (so its peak RSS, ``ru_maxrss`` from ``wait4``, is its own),
 headless and unlogged: each vehicle has its full MAVLink bridge streaming its default telemetry to one sink
@@ -15,8 +15,9 @@ socket nobody reads (no ground station answers, so nothing is requested), at ``-
 * N separate ``vfc run --speedup max`` processes at once, the same figures (their CPU includes each
   process's start: imports and building the vehicle; the figure without it, N processes run for 0.01
   simulated s subtracted, is given too);
-* a paced swarm (``--speedup 1`` for ``--paced-seconds`` of wall time): its CPU share per vehicle, what
-  pacing, socket polls and idle work add at real time.
+* paced swarms (``--speedup 1`` for ``--paced-seconds`` of wall time, one per ``--paced-counts``): the
+  real-time factor reached and the CPU share per vehicle, what pacing, socket polls and idle work add at real
+  time.
 
 Results go to BENCHMARKS.md, section "## Swarm".
 """
@@ -115,10 +116,10 @@ def processes_run(count: int, seconds: float) -> dict[str, float]:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", default="1,10,30,100")
-    parser.add_argument("--processes", default="1,10")
+    parser.add_argument("--processes", default="1,10,30,100")
     parser.add_argument("--seconds", type=float, default=30.0, help="simulated seconds per run")
     parser.add_argument("--paced-seconds", type=float, default=20.0, help="wall seconds of the paced swarm")
-    parser.add_argument("--paced-count", type=int, default=10)
+    parser.add_argument("--paced-counts", default="10,100", help="sizes of the paced swarms")
     parser.add_argument("--no-write", action="store_true")
     parser.add_argument("--child", nargs=4, help=argparse.SUPPRESS)
     args = parser.parse_args()
@@ -132,18 +133,19 @@ def main() -> int:
     counts = [int(s) for s in args.processes.split(",")]
     starts = {n: processes_run(n, 0.0) for n in counts}
     separate = [processes_run(n, args.seconds) for n in counts]
-    paced = swarm_run(args.paced_count, args.paced_seconds, speedup=1.0)
+    paced_runs = [swarm_run(int(n), args.paced_seconds, speedup=1.0) for n in args.paced_counts.split(",")]
     one = swarms[0]
     load_after = _load()
     lines = [
         "Command: `.venv/bin/python benchmarks/bench_swarm.py "
         f"--sizes {args.sizes} --processes {args.processes} --seconds {args.seconds:g} "
-        f"--paced-seconds {args.paced_seconds:g}` (one run per row; each in a fresh child process; "
+        f"--paced-seconds {args.paced_seconds:g} --paced-counts {args.paced_counts}` (one run per row; each in a "
+        "fresh child process; "
         "headless, no log; every vehicle with its MAVLink bridge streaming its default telemetry to a sink "
         "nobody reads; vehicles on the ground after boot, the estimator aligning, then idle on the ground).",
         "",
         *machine_lines(),
-        "- load: shared by 7 helpers' sessions at once (tests and benchmarks of their own), so absolute "
+        "- load: shared with the other helpers' sessions (tests and benchmarks of their own), so absolute "
         f"figures are pessimistic; the ratios are within one run; 1-minute load average {load_before} at the "
         f"start, {load_after} at the end",
         "",
@@ -162,9 +164,10 @@ def main() -> int:
                      f"{r['wall']:.2f} | {r['sim'] / r['wall']:.1f}x | {r['n'] * r['sim'] / r['wall']:.1f} | "
                      f"{r['cpu'] / (r['n'] * r['sim']):.2%} ({net:.2%} without start-up) | "
                      f"{r['rss_kib'] / 1024:.0f} MB each | {r['rss_kib'] / 1024:.0f} MB |")
-    lines.append(f"| paced swarm, `--speedup 1` | {paced['n']} | {paced['sim']:g} | {paced['wall']:.2f} | "
-                 f"{paced['sim'] / paced['wall']:.2f}x | {paced['n'] * paced['sim'] / paced['wall']:.1f} | "
-                 f"{paced['cpu'] / (paced['n'] * paced['sim']):.2%} | {paced['rss_kib'] / 1024:.0f} MB | - |")
+    for paced in paced_runs:
+        lines.append(f"| paced swarm, `--speedup 1` | {paced['n']} | {paced['sim']:g} | {paced['wall']:.2f} | "
+                     f"{paced['sim'] / paced['wall']:.2f}x | {paced['n'] * paced['sim'] / paced['wall']:.1f} | "
+                     f"{paced['cpu'] / (paced['n'] * paced['sim']):.2%} | {paced['rss_kib'] / 1024:.0f} MB | - |")
     by_n = {r["n"]: r for r in swarms}
     ratios = []
     for r in separate:
@@ -186,14 +189,15 @@ def main() -> int:
                  f"{(by_n[100]['rss_kib'] - one['rss_kib']) / 99 / 1024:.2f} MB per added vehicle"
                  if 100 in by_n else "N = 100 not run") + "."]
     lines += ["", "How to read it: on a machine this loaded the wall-clock columns measure the other sessions as much "
-              "as the swarm (a swarm of 100 got a small share of the two cores); the CPU columns are the swarm's "
-              "own. In one process a vehicle costs about what it costs alone (the tick's work is per vehicle: "
-              "sensors, estimator, controller, bridge; the swarm adds the shared wind and a sort-and-sweep "
-              "collision check), so the per-vehicle CPU does not fall with N (between runs it moves with the "
-              "machine's load more than with N; the processes' figure without start-up subtracts a separately "
-              "measured start-up and is noisy to a few tenths of a percent); what the swarm saves is the "
-              "per-process start-up (about a second of CPU for imports) and, above all, memory: about 1.3-2.4 "
-              "MB per added vehicle against a whole interpreter (53 MB) per `vfc run`."]
+              "as the swarm (a swarm of 100 got a fraction of one core); the CPU columns are the swarm's own. "
+              "One process uses at most one core, so the swarm's real-time factor at N is at most 1 / (N x its CPU "
+              "per vehicle at real time): about 1 / (N x 2 %), N = 50 on an idle core. What a swarm vehicle "
+              "costs is almost all its own tick (sensors, estimator, controller, its bridge's round, its log); "
+              "the swarm's own work (one poll over every socket, the shared wind, the sort-and-sweep collision "
+              "check) is a few percent of it, so the per-vehicle CPU does not fall with N (it rises a little "
+              "with N as the caches hold fewer vehicles' state). What the swarm saves is the per-process "
+              "start-up (about a second of CPU for imports) and memory: about 1.2-2 MB per added vehicle against "
+              "a whole interpreter per `vfc run`."]
     text = "\n".join(lines)
     print(text)
     if not args.no_write:

@@ -23,7 +23,7 @@ from mavlink_bridge import telemetry as tm
 from mavlink_bridge.commands import CommandHandler, from_int, from_long
 from mavlink_bridge.dialect import ARDUPILOT, Dialect
 from mavlink_bridge.ftp import FtpServer, Op
-from mavlink_bridge.links import LinkSpec, Peer, UdpLink
+from mavlink_bridge.links import LinkSpec, Peer
 from mavlink_bridge.log_transfer import LogServer
 from mavlink_bridge.logfiles import LogDirectory
 from mavlink_bridge.mission_protocol import MissionServer
@@ -33,6 +33,7 @@ from mavlink_bridge.pacing import PacedStreams
 from mavlink_bridge.param_file import PackedParam
 from mavlink_bridge.params import ParamServer, mav_param_type
 from mavlink_bridge.signing import DropReporter, Signing
+from mavlink_bridge.tcp_links import open_link
 from vfc import __version__
 from vfc.types import CommandResult, Event, Mode, Result, Severity
 from vfc.vehicle import Vehicle
@@ -80,7 +81,7 @@ class MavlinkBridge:
         self.sysid, self.compid, self.instance = sysid, compid, instance
         self.clock = clock
         self.watch_gcs_link = watch_gcs_link
-        self.links = [UdpLink(spec) for spec in links]
+        self.links = [open_link(spec) for spec in links]
         self.packer = mav.MAVLink(None, sysid, compid)
         self.signing = Signing(self.packer, signing_key)
         self._drops = DropReporter()
@@ -110,6 +111,7 @@ class MavlinkBridge:
         self._gcs_lost_announced = False
         self._throttle: dict[str, float] = {}
         self._last_receive = float("-inf")
+        self.receive_period = RECEIVE_PERIOD   # s of wall time between own socket reads (a swarm polls for them)
         self._text_id = 0
         self._next_expiry = float("-inf")
         self._armable = False
@@ -236,11 +238,11 @@ class MavlinkBridge:
     def pump(self, receive: bool = False) -> None:
         """One bridge round: receive and dispatch, protocol timers, telemetry, GCS link watch.
 
-        The sockets are read at most once per RECEIVE_PERIOD of wall time (at 100x a controller tick takes
-        25 us of wall time; a message still waits at most a millisecond), or now with ``receive`` (the caller
-        saw a socket readable)."""
+        The sockets are read at most once per ``receive_period`` (default RECEIVE_PERIOD) of wall time (at 100x
+        a controller tick takes 25 us of wall time; a message still waits at most a millisecond), or now with
+        ``receive`` (the caller saw a socket readable)."""
         now = self._now = self.clock()
-        if receive or now - self._last_receive >= RECEIVE_PERIOD:
+        if receive or now - self._last_receive >= self.receive_period:
             self._last_receive = now
             for link in self.links:
                 for peer, data in link.receive(now):

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import logging
 import math
-import select
 import signal
 import sys
 import time
@@ -28,8 +27,9 @@ from typing import TYPE_CHECKING, Any
 
 from sim.environment import WindModel
 from sim.geodesy import Home, LocalTangentPlane
-from vfc.app.options import DEFAULT_HOME, RunOptions, build_simulation
-from vfc.app.pacing import Pacer
+from vfc.app.options import DEFAULT_HOME, RunOptions, build_simulation, registry_for
+from vfc.app.pacing import Pacer, run_paced
+from vfc.app.swarm_poll import SwarmPoll
 from vfc.sitl.placement import Offset, PlacementError, offset_line, read_swarm_file, spawn_homes
 from vfc.sitl.swarm import Collision, Swarm
 
@@ -40,6 +40,8 @@ if TYPE_CHECKING:
 log = logging.getLogger("vfc")
 
 DEFAULT_OFFSET_LINE = (90.0, 5.0)   # bearing deg, spacing m: a line to the east, 5 m apart
+SWARM_WAKE_PERIOD = 0.02   # s of wall time between the paced swarm's wakes that no datagram makes sooner
+RECEIVE_PERIOD = 0.001     # s of wall time between looks at the sockets while the swarm steps
 
 
 @dataclass
@@ -74,6 +76,12 @@ def offsets_of(opts: SwarmOptions) -> list[Offset]:
     return offset_line(opts.count, *opts.offset_line)
 
 
+def base_location(opts: SwarmOptions) -> tuple[float, ...]:
+    """Where the swarm is placed from: ``--home``, else the flavour's SITL home (ArduPilot's CMAC field, PX4's
+    Zurich field)."""
+    return opts.base.home or registry_for(opts.base.flavour, opts.base.airframe)[1]
+
+
 def vehicle_options(opts: SwarmOptions) -> list[RunOptions]:
     """Vehicle k's own ``RunOptions``: instance I + k, sysid I + k + 1, its home, seed, airframe, params."""
     base = opts.base
@@ -81,7 +89,7 @@ def vehicle_options(opts: SwarmOptions) -> list[RunOptions]:
     if unknown:
         raise PlacementError(f"--vehicle: instance {unknown[0]} is not one of this swarm's "
                              f"({base.instance}..{base.instance + opts.count - 1})")
-    homes = spawn_homes(base.home or DEFAULT_HOME, offsets_of(opts))
+    homes = spawn_homes(base_location(opts), offsets_of(opts))
     out = []
     for k, home in enumerate(homes):
         instance = base.instance + k
@@ -93,14 +101,33 @@ def vehicle_options(opts: SwarmOptions) -> list[RunOptions]:
                            airframe=own.get("airframe", base.airframe),
                            params_file=own.get("params", base.params_file),
                            seed=int(own["seed"]) if "seed" in own else base.seed + k,
-                           mavlink=[], extra_params={**base.extra_params, "SYSID_THISMAV": sysid},
+                           mavlink=[shifted_url(url, 10 * k) for url in base.mavlink],
+                           extra_params={**base.extra_params, "SYSID_THISMAV": sysid},
                            faults=list(base.faults)))
     return out
+
+
+def shifted_url(url: str, offset: int) -> str:
+    """A ``--mavlink`` URL with its port + ``offset`` (vehicle k of a swarm: + 10 k); a port beyond 65535 is a
+    ``LinkError`` naming the URL."""
+    from mavlink_bridge.links import parse_link_url
+
+    spec = parse_link_url(url)
+    return parse_link_url(f"{spec.kind}:{spec.host}:{spec.port + offset}").url
 
 
 def instance_ports(instance: int) -> tuple[int, int]:
     """The UDP ports instance ``instance`` sends to on 127.0.0.1: 14550 + 10 i and 14551 + 10 i (module doc)."""
     return 14550 + 10 * instance, 14551 + 10 * instance
+
+
+def px4_instance_ports(instance: int) -> tuple[int, int]:
+    """PX4 SITL's ports of instance ``instance`` (``mavlink_bridge.links.default_links``): 14550 for every
+    instance (the ground station sees them all there) and 14540 + i (14549 from instance 10)."""
+    from mavlink_bridge.links import default_links
+
+    gcs, api = default_links(instance, "px4")
+    return gcs.port, api.port
 
 
 def wind_of(opts: RunOptions) -> WindModel:
@@ -114,7 +141,7 @@ def wind_of(opts: RunOptions) -> WindModel:
 def build_swarm(opts: SwarmOptions) -> tuple[Swarm, list[RunOptions]]:
     """The swarm (no sockets, no logs) and each vehicle's options: the in-process Python API."""
     per_vehicle = vehicle_options(opts)
-    base_home = opts.base.home or DEFAULT_HOME
+    base_home = base_location(opts)
     swarm = Swarm([build_simulation(o) for o in per_vehicle], origin=Home(*base_home[:3]),
                   wind=wind_of(opts.base), wind_seed=opts.base.seed, collisions=opts.collisions)
     return swarm, per_vehicle
@@ -132,20 +159,25 @@ class _Member:
 
 
 def traffic_of(swarm: Swarm) -> list[list]:
-    """For each vehicle, the others as their transponders report them (their own position estimates)."""
-    from mavlink_bridge.adsb import Traffic
+    """For each vehicle, the others its receiver keeps (``mavlink_bridge.adsb.heard``: within LIST_RADIUS, the
+    LIST_MAX nearest) as their transponders report them (their own position estimates). Each vehicle's
+    report is made once a pass and the distances are compared before any report is made for a receiver, so a
+    pass costs N reports and N^2 distances, not N^2 reports."""
+    from mavlink_bridge.adsb import LIST_MAX, LIST_RADIUS, Traffic
 
-    states = []
+    reports, worlds = [], []
     for sim, origin in zip(swarm.sims, swarm.origins):
         status = sim.vehicle.status()
         e, n, u = status.position
         lat, lon, alt = LocalTangentPlane(sim.config.home).geodetic_from_enu(e, n, u)
-        world = (origin[0] + e, origin[1] + n, origin[2] + u)
+        worlds.append((float(origin[0] + e), float(origin[1] + n), float(origin[2] + u)))
         vx, vy, vz = status.velocity
-        states.append((int(sim.params["SYSID_THISMAV"]), lat, lon, alt, (vx, vy, vz), world))
-    return [[Traffic(sysid, lat, lon, alt, vel, math.dist(world, mine[5]))
-             for j, (sysid, lat, lon, alt, vel, world) in enumerate(states) if j != i]
-            for i, mine in enumerate(states)]
+        reports.append((int(sim.params["SYSID_THISMAV"]), lat, lon, alt, (vx, vy, vz)))
+    out = []
+    for i, mine in enumerate(worlds):
+        near = sorted((d, j) for j, w in enumerate(worlds) if j != i and (d := math.dist(mine, w)) <= LIST_RADIUS)
+        out.append([Traffic(*reports[j], distance=d) for d, j in near[:LIST_MAX]])
+    return out
 
 
 def _sysid(opts: RunOptions) -> int:
@@ -168,18 +200,66 @@ def _attach(sim, bridge) -> None:
     sim.observers.append(lambda _s: bridge.pump())
 
 
-def run_swarm(opts: SwarmOptions, out=sys.stdout, ports_of: Callable[[int], tuple[int, ...]] = instance_ports) -> int:
-    """``vfc swarm``: start every vehicle on its links (udpout to 127.0.0.1 at ``ports_of(instance)``) and run
-    the swarm until Ctrl-C, SIGTERM or ``--duration``; returns the exit status."""
-    from mavlink_bridge.adsb import send_traffic
+class _SwarmLoop:
+    """What ``run_paced`` steps for ``vfc swarm``: one swarm tick, then the reboots it asked for, the ADSB pass
+    once a simulated second, and a look at every socket (``SwarmPoll``) at most once per RECEIVE_PERIOD of
+    wall time while stepping (a datagram waits at most that long, as a lone bridge's)."""
+
+    def __init__(self, swarm: Swarm, members: list[_Member], out, adsb: bool, poll: SwarmPoll) -> None:
+        self.swarm, self.members, self.out, self.adsb, self.poll = swarm, members, out, adsb, poll
+        self._adsb_ticks = round(swarm.base_rate) // swarm.ctrl_ticks * swarm.ctrl_ticks   # about 1 simulated s
+        self._last_poll = float("-inf")
+
+    @property
+    def time(self) -> float:
+        """The swarm's simulated time [s]."""
+        return self.swarm.time
+
+    def step(self) -> None:
+        """One tick of every vehicle and what follows it (class doc)."""
+        from mavlink_bridge.adsb import send_traffic
+
+        swarm = self.swarm
+        swarm.step()
+        if any(m.bridge.reboot_requested for m in self.members):
+            self._reboots()
+        if self.adsb and swarm.tick % self._adsb_ticks == 0:
+            for m, traffic in zip(self.members, traffic_of(swarm)):
+                send_traffic(m.bridge, traffic)
+        now = time.monotonic()
+        if now - self._last_poll >= RECEIVE_PERIOD:
+            self._last_poll = now
+            self.poll.wait(0.0)
+
+    def _reboots(self) -> None:
+        from vfc.app.recording import start_log
+        from vfc.app.run import reboot_vehicle
+
+        for index, m in enumerate(self.members):
+            if not m.bridge.reboot_requested:
+                continue
+            if m.logger is not None:
+                m.logger.close()
+            sim = reboot_vehicle(m.bridge, m.opts)
+            self.swarm.replace(index, sim)
+            m.logger = m.holder["now"] = start_log(sim, m.opts, _sysid(m.opts), m.bridge)
+            print(f"\nvfc: sysid {m.opts.sysid} rebooted" + (f"; log {m.logger.path}" if m.logger else ""),
+                  file=self.out, flush=True)
+
+
+def run_swarm(opts: SwarmOptions, out=sys.stdout, ports_of: Callable[[int], tuple[int, ...]] | None = None) -> int:
+    """``vfc swarm``: start every vehicle on its links (its ``--mavlink`` URLs, else udpout to 127.0.0.1 at
+    ``ports_of(instance)``, by default the flavour's per-instance ports) and run the swarm until Ctrl-C,
+    SIGTERM or ``--duration``; returns the exit status."""
     from mavlink_bridge.bridge import MavlinkBridge
     from mavlink_bridge.dialect import dialect_named
-    from mavlink_bridge.links import LinkSpec
+    from mavlink_bridge.links import LinkSpec, parse_link_url
     from mavlink_bridge.router import SharedPort
     from vfc.app.recording import served_logs, start_log
-    from vfc.app.run import reboot_vehicle
 
-    dialect = dialect_named("ardupilot")
+    dialect = dialect_named(opts.base.flavour)
+    if ports_of is None:
+        ports_of = px4_instance_ports if dialect.name == "px4" else instance_ports
     swarm, per_vehicle = build_swarm(opts)
     members: list[_Member] = []
     shared = None if opts.shared_port is None else SharedPort(LinkSpec("udpin", "127.0.0.1", opts.shared_port))
@@ -187,8 +267,9 @@ def run_swarm(opts: SwarmOptions, out=sys.stdout, ports_of: Callable[[int], tupl
         for sim, vopts in zip(swarm.sims, per_vehicle):
             holder: dict[str, Any] = {"now": None}
             sysid = _sysid(vopts)
-            links = [LinkSpec("udpout", "127.0.0.1", port) for port in ports_of(vopts.instance)]
-            bridge = MavlinkBridge(sim.vehicle, links, dialect=dialect,
+            links = [parse_link_url(url) for url in vopts.mavlink] or \
+                [LinkSpec("udpout", "127.0.0.1", port) for port in ports_of(vopts.instance)]
+            bridge = MavlinkBridge(sim.vehicle, links, dialect=dialect, signing_key=vopts.signing_key,
                                    sysid=sysid, instance=vopts.instance,
                                    log_files=served_logs(vopts, lambda h=holder: h["now"]))  # type: ignore[misc]  # default-bound holder
             if shared is not None:
@@ -208,8 +289,9 @@ def run_swarm(opts: SwarmOptions, out=sys.stdout, ports_of: Callable[[int], tupl
     swarm.listeners.append(on_collision)
 
     speed = "max" if not math.isfinite(opts.base.speedup) else f"{opts.base.speedup:g}"
-    print(f"vfc: swarm of {len(members)} vehicles, one clock, speedup {speed}, collisions "
-          f"{'on' if opts.collisions else 'off'}", file=out)
+    print(f"vfc: swarm of {len(members)} vehicles, one clock, speedup {speed}, flavour {dialect.name}, "
+          f"collisions {'on' if opts.collisions else 'off'}"
+          + (", signing on (every vehicle)" if opts.base.signing_key is not None else ""), file=out)
     if shared is not None:
         print(f"vfc: shared port {shared.spec.url}: every vehicle, routed by target sysid", file=out)
     for m in members:
@@ -226,44 +308,18 @@ def run_swarm(opts: SwarmOptions, out=sys.stdout, ports_of: Callable[[int], tupl
         stop["now"] = True
 
     previous = signal.signal(signal.SIGTERM, on_signal)
-    adsb_ticks = round(swarm.base_rate) // swarm.ctrl_ticks * swarm.ctrl_ticks   # about 1 simulated s
-    socks = list({link.sock.fileno(): link.sock for m in members for link in m.bridge.links}.values())
+    loop = _SwarmLoop(swarm, members, out, opts.adsb, SwarmPoll([m.bridge for m in members], shared))
     pacer = Pacer(opts.base.speedup)
     end = opts.base.duration
-
-    def idle(seconds: float) -> None:
-        select.select(socks, [], [], seconds)
-        for m in members:
-            m.bridge.pump()
-
-    def reboots() -> None:
-        for index, m in enumerate(members):
-            if not m.bridge.reboot_requested:
-                continue
-            if m.logger is not None:
-                m.logger.close()
-            sim = reboot_vehicle(m.bridge, m.opts)
-            swarm.replace(index, sim)
-            m.logger = m.holder["now"] = start_log(sim, m.opts, _sysid(m.opts), m.bridge)
-            print(f"\nvfc: sysid {m.opts.sysid} rebooted" + (f"; log {m.logger.path}" if m.logger else ""),
-                  file=out, flush=True)
-
     wall0 = time.monotonic()
     try:
-        while not stop["now"] and (end is None or swarm.time < end):
-            delay = pacer.wait(swarm.time)
-            if delay > 0.0005:
-                idle(min(delay, 0.05))
-                continue
-            swarm.step()
-            reboots()
-            if opts.adsb and swarm.tick % adsb_ticks == 0:
-                for m, traffic in zip(members, traffic_of(swarm)):
-                    send_traffic(m.bridge, traffic)
+        run_paced(loop, pacer, lambda: stop["now"] or (end is not None and swarm.time >= end), loop.poll.wait,
+                  wake_period=lambda: SWARM_WAKE_PERIOD)
     except KeyboardInterrupt:
         pass
     finally:
         signal.signal(signal.SIGTERM, previous)
+        loop.poll.close()
         _close(members, shared)
     wall = time.monotonic() - wall0
     print(f"vfc: swarm stopped at t = {swarm.time:.1f} s ({swarm.time / max(wall, 1e-9):.1f}x real time), "
