@@ -204,26 +204,24 @@ class FlightController:
         battery; 0 none); landed, no crash, and a position estimate in a mode that needs one are mandatory,
         whatever ARMING_CHECK says (ArduCopter's ``mandatory_checks``)."""
         mask = self.cfg.arming_check
-
-        def enabled(bit: int) -> bool:
-            return bool(mask & ARMING_CHECK_ALL or mask & bit)
-
+        enabled = -1 if mask & ARMING_CHECK_ALL else mask   # the bits of the checks that run
+        est = self.est
         out = []
-        if enabled(ARMING_CHECK_INS) and not self.est.attitude_ok:
+        if enabled & ARMING_CHECK_INS and not est.attitude_ok:
             out.append("attitude estimate not healthy")
-        if enabled(ARMING_CHECK_BARO) and not self.est.altitude_ok:
+        if enabled & ARMING_CHECK_BARO and not est.altitude_ok:
             out.append("altitude estimate not healthy (barometer)")
-        if enabled(ARMING_CHECK_GPS):
+        if enabled & ARMING_CHECK_GPS:
             if not self.gps_fix:
                 out.append("need 3D GPS fix")
-            elif not self.est.position_ok:
+            elif not est.position_ok:
                 out.append("position estimate not healthy")
-        elif self.handler.needs_position and not self.est.position_ok:
+        elif self.handler.needs_position and not est.position_ok:
             out.append(f"mode {self.mode.value} requires position")
         if not self.landed:
             out.append("not landed")
         batt = self.failsafe_settings().battery
-        if enabled(ARMING_CHECK_BATTERY) and batt.monitor:
+        if enabled & ARMING_CHECK_BATTERY and batt.monitor:
             volt, _, consumed, _ = self.battery
             arm_volt = batt.arm_volt or batt.low_volt
             if arm_volt > 0 and volt < arm_volt:

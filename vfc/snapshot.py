@@ -8,11 +8,16 @@ What the controller knows (its estimate, setpoints, mission progress, failsafes)
 controller; what only the simulation knows (the true state, which sensors send and their latest samples)
 comes from the harness through ``Vehicle``'s injected callables (``VehicleHarness``), so vfc never imports
 the harness.
+
+The values are typed ``NamedTuple``s: immutable, attribute access as a dataclass's, and built in one C call
+(a frozen dataclass's ``__init__`` sets its 48 fields one ``object.__setattr__`` at a time: about four times
+the cost; the logger reads a snapshot 20 times per simulated second, the bridge at its stream rates). Change
+a copy with ``snap._replace(field=value)``.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import NamedTuple
 
 from sim.airframes import STANDARD_GRAVITY
 from sim.sensors import BaroSample, GpsSample, ImuSample, MagSample
@@ -25,8 +30,7 @@ Vec3 = tuple[float, float, float]
 Vec4 = tuple[float, float, float, float]
 
 
-@dataclass(frozen=True, slots=True)
-class TruthState:
+class TruthState(NamedTuple):
     """The simulated airframe's true state (not the estimate): for the truth channel and the log.
 
     Attributes:
@@ -52,8 +56,7 @@ class TruthState:
     crashed: bool
 
 
-@dataclass(frozen=True, slots=True)
-class SensorReport:
+class SensorReport(NamedTuple):
     """The sensors as the harness knows them: which send (a sensor switched off by a fault does not) and
     the latest sample of each (None before the first)."""
 
@@ -67,8 +70,7 @@ class SensorReport:
     mag: MagSample | None = None
 
 
-@dataclass(frozen=True, slots=True)
-class VehicleFigures:
+class VehicleFigures(NamedTuple):
     """What the controller assumes about the airframe that the outside reports against."""
 
     max_thrust: float        # total [N]
@@ -76,8 +78,7 @@ class VehicleFigures:
     mass: float              # [kg]
 
 
-@dataclass(frozen=True, slots=True)
-class VehicleSnapshot:
+class VehicleSnapshot(NamedTuple):
     """The vehicle at one tick (see the module docstring). Field groups: clock; mode and state; the
     estimate; home; battery; mission progress; setpoints; motors; health; pilot input; sensors and truth
     from the harness; the airframe figures."""

@@ -27,8 +27,9 @@ from vfc.orbit import OrbitRequest, clamp_request
 from vfc.params import ParamRegistry
 from vfc.px4_policy import Intention
 from vfc.snapshot import SensorReport, TruthState, VehicleFigures, VehicleSnapshot
-from vfc.tracking import cross_track_error
 from vfc.types import ACCEPTED, CommandResult, Event, Mode, Result, Severity, Sticks
+
+_make_snapshot = VehicleSnapshot._make   # checks the field count
 
 LIMITS = MissionLimits()
 """What a command may ask of the vehicle: the limits a mission is held to (altitude, speed) ..."""
@@ -36,11 +37,6 @@ MAX_TARGET_DISTANCE = 100_000.0
 """... and a GUIDED target at most this far from home [m] (far beyond what the presets' batteries fly)."""
 
 _F = TypeVar("_F", bound=Callable[..., Any])
-
-
-def _vec3(v: Sequence[float]) -> tuple[float, float, float]:
-    """A 3-vector as a tuple (the guidance reference keeps lists it updates in place)."""
-    return (v[0], v[1], v[2])
 
 
 def _finite(*values: float) -> bool:
@@ -155,35 +151,53 @@ class Vehicle:
     status = snapshot   # the older name
 
     def _build(self, tick: int) -> VehicleSnapshot:
+        # Positional, in the field order of VehicleSnapshot (one C call; 48 keyword arguments cost about six
+        # times as much: the log builds 20 snapshots per simulated second). tests/unit/test_snapshot_fields.py
+        # checks every field against its source by name.
         fc = self._fc
         h = self._harness
         est = fc.est
+        pos = est.pos
         ref = fc.guidance.ref
+        rp, rv, ra = ref.pos, ref.vel, ref.acc
         t = fc.target
         runner = fc.mission_runner
         target = runner._target
+        leg = fc.guidance.leg
         volt, cur, mah, rem = fc.battery
-        handler = fc.handler
-        return VehicleSnapshot(
-            time=tick / h.tick_rate, time_us=int(tick * 1_000_000 // h.tick_rate), tick=tick,
-            mode=fc.mode, armed=fc.armed, landed=fc.landed, landed_state=fc.landed_state, taking_off=fc.taking_off,
-            orbiting=bool(getattr(handler, "orbiting", False)),
-            position=est.pos, velocity=est.vel, acceleration=est.acc, euler=est.euler, rates=est.rates,
-            attitude_ok=est.attitude_ok, altitude_ok=est.altitude_ok, position_ok=est.position_ok,
-            home=fc.home_geo, home_local=fc.home_local,
-            battery_voltage=volt, battery_current=cur, battery_remaining=rem, battery_consumed_mah=mah,
-            battery_cells=h.battery_cells,
-            mission_current=runner.current, mission_count=len(fc.mission.items),
-            mission_state=runner.executor.state, mission_paused=runner.paused, mission_target=target,
-            wp_distance=math.dist(est.pos, target) if target is not None else 0.0,
-            xtrack_error=cross_track_error(fc),
-            target_position=_vec3(ref.pos), target_velocity=_vec3(ref.vel), target_acceleration=_vec3(ref.acc),
-            target_heading=ref.yaw, target_euler=(t.roll, t.pitch, t.yaw), target_yaw_rate=t.yaw_rate,
-            target_thrust=t.thrust,
-            rotor_commands=fc.rotor_commands, failsafes=tuple(sorted(fc.failsafes)), gps_fix=fc.gps_fix,
-            prearm_ok=not fc.prearm_failures(), crashed=fc.crashed,
-            fence_enabled=self._fence_enabled, pilot=fc.pilot,
-            sensors=h.sensors(), truth=h.truth() if h.truth is not None else None, figures=self._figures)
+        rate = h.tick_rate
+        truth = h.truth
+        failsafes = fc.failsafes
+        return _make_snapshot((
+            # clock
+            tick / rate, int(tick * 1_000_000 // rate), tick,
+            # mode and state
+            fc.mode, fc.armed, fc.landed, fc.landed_state, fc.taking_off,
+            bool(getattr(fc.handler, "orbiting", False)),
+            # the estimate
+            pos, est.vel, est.acc, est.euler, est.rates, est.attitude_ok, est.altitude_ok, est.position_ok,
+            # home
+            fc.home_geo, fc.home_local,
+            # battery
+            volt, cur, rem, mah, h.battery_cells,
+            # mission progress
+            runner.current, len(fc.mission.items), runner.executor.state, runner.paused, target,
+            math.dist(pos, target) if target is not None else 0.0,
+            leg.cross_track_error(pos) if leg is not None else 0.0,    # vfc.tracking.cross_track_error
+            # setpoints
+            (rp[0], rp[1], rp[2]), (rv[0], rv[1], rv[2]), (ra[0], ra[1], ra[2]), ref.yaw,
+            (t.roll, t.pitch, t.yaw), t.yaw_rate, t.thrust,
+            # motors
+            fc.rotor_commands,
+            # health
+            tuple(sorted(failsafes)) if failsafes else (), fc.gps_fix, not fc.prearm_failures(), fc.crashed,
+            self._fence_enabled,
+            # pilot input
+            fc.pilot,
+            # from the harness
+            h.sensors(), truth() if truth is not None else None,
+            # the airframe
+            self._figures))
 
     def _on_event(self, ev: Event) -> None:
         self._snapshot = None

@@ -20,7 +20,6 @@ from __future__ import annotations
 import math
 import os
 import time
-from dataclasses import replace
 
 import pytest
 
@@ -59,7 +58,7 @@ def hand_made_snapshot(**changes) -> VehicleSnapshot:
         target_yaw_rate=0.0, target_thrust=5.0, rotor_commands=(500.0, 500.0, 500.0, 500.0), failsafes=(),
         gps_fix=True, prearm_ok=True, crashed=False, fence_enabled=False, pilot=None, sensors=SensorReport(),
         truth=None, figures=VehicleFigures(max_thrust=20.0, max_rotor_speed=1000.0, mass=0.468))
-    return replace(snap, **changes)
+    return snap._replace(**changes)
 
 
 class FakeVehicle:

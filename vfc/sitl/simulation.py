@@ -169,16 +169,14 @@ class Simulation:
         """The airframe's true state now."""
         q = self.quad
         s = q.state
-        return TruthState(position=(s[0], s[1], s[2]), velocity=(s[3], s[4], s[5]), quaternion=(s[6], s[7], s[8], s[9]),
-                          euler=q.euler, body_rates=(s[10], s[11], s[12]), rotor_speeds=(s[13], s[14], s[15], s[16]),
-                          specific_force=q.specific_force, wind=q.wind, on_ground=q.on_ground, crashed=q.crashed)
+        return TruthState(s[0:3], s[3:6], s[6:10], q.euler, s[10:13], s[13:17],  # type: ignore[arg-type]
+                          q.specific_force, q.wind, q.on_ground, q.crashed)
 
     def sensor_report(self) -> SensorReport:
         """Which sensors send and their latest samples."""
         sn = self.sensors
-        return SensorReport(imu_enabled=sn.imu.enabled, baro_enabled=sn.baro.enabled, gps_enabled=sn.gps.enabled,
-                            mag_enabled=sn.mag.enabled, imu=self.last_imu, baro=self.last_baro, gps=self.last_gps,
-                            mag=self.last_mag)
+        return SensorReport(sn.imu.enabled, sn.baro.enabled, sn.gps.enabled, sn.mag.enabled,
+                            self.last_imu, self.last_baro, self.last_gps, self.last_mag)
 
     def _describe(self) -> dict[str, object]:
         return {"physics_backend": self.quad.backend, "airframe": asdict(self.airframe)}
