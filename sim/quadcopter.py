@@ -94,6 +94,7 @@ class Quadcopter:
             self._kernel.set_state(s)
         self._ground = ground
         self._time = 0.0
+        self._substeps: tuple[float, float, int, float] = (math.nan, math.nan, 1, 0.0)   # dt, rate, n, h
         self._s = self._kernel.get_state()
         self._aux = self._kernel.get_aux()
         if not self._aux[dyn.AUX_ON_GROUND]:
@@ -116,16 +117,21 @@ class Quadcopter:
     # --- stepping -------------------------------------------------------------------------------------
     def step(self, rotor_speeds: Sequence[float], dt: float) -> None:
         """Hold the commanded rotor speeds [rad/s] for ``dt`` seconds, substepped at the physics rate."""
-        n = round(dt * self.physics_rate)
-        if n < 1 or abs(n - dt * self.physics_rate) > 1e-6:
-            n = max(1, math.ceil(dt * self.physics_rate - 1e-9))
+        substeps = self._substeps
+        if substeps[0] != dt or substeps[1] != self.physics_rate:   # a new period: its substep count, once
+            rate = self.physics_rate
+            n = round(dt * rate)
+            if n < 1 or abs(n - dt * rate) > 1e-6:
+                n = max(1, math.ceil(dt * rate - 1e-9))
+            substeps = self._substeps = (dt, rate, n, dt / n)
         if self._wind.model.gust > 0.0:
             self._wind.advance(dt)
             self._push_wind()
         c = rotor_speeds
-        self._kernel.step(c[0], c[1], c[2], c[3], n, dt / n)
-        self._s = self._kernel.get_state()
-        self._aux = self._kernel.get_aux()
+        k = self._kernel
+        k.step(c[0], c[1], c[2], c[3], substeps[2], substeps[3])
+        self._s = k.get_state()
+        self._aux = k.get_aux()
         self._time += dt
 
     def _push_wind(self) -> None:

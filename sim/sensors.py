@@ -33,6 +33,10 @@ Noise is drawn in blocks of 1024 samples and handed out one row at a time (numpy
 than the whole sensor). ``noise_free`` makes every sensor ideal: no noise, no biases, no GPS error.
 Fault injection: ``suite.gps.enabled = False`` (likewise ``imu``, ``baro``, ``mag``) and the sensor returns
 no samples until it is enabled again.
+
+The samples and a tick's ``SensorReadings`` are typed ``NamedTuple``s: immutable and built in one C call (a
+frozen dataclass sets its fields one ``object.__setattr__`` at a time, and an IMU sample and a reading are built
+every controller tick).
 """
 
 from __future__ import annotations
@@ -41,7 +45,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from enum import IntEnum
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
 import numpy as np
 
@@ -261,8 +265,7 @@ class GpsFix(IntEnum):
     FIX_3D = 3
 
 
-@dataclass(frozen=True, slots=True)
-class ImuSample:
+class ImuSample(NamedTuple):
     """One IMU sample.
 
     Attributes:
@@ -276,8 +279,7 @@ class ImuSample:
     accel: tuple[float, float, float]
 
 
-@dataclass(frozen=True, slots=True)
-class BaroSample:
+class BaroSample(NamedTuple):
     """One barometer sample.
 
     Attributes:
@@ -293,8 +295,7 @@ class BaroSample:
     altitude: float
 
 
-@dataclass(frozen=True, slots=True)
-class GpsSample:
+class GpsSample(NamedTuple):
     """One GNSS fix. Without a 3D fix the position, velocity, speed and course are NaN and eph/epv inf.
 
     Attributes:
@@ -323,8 +324,7 @@ class GpsSample:
     epv: float
 
 
-@dataclass(frozen=True, slots=True)
-class MagSample:
+class MagSample(NamedTuple):
     """One magnetometer sample.
 
     Attributes:
@@ -339,8 +339,7 @@ class MagSample:
     heading: float
 
 
-@dataclass(frozen=True, slots=True)
-class SensorReadings:
+class SensorReadings(NamedTuple):
     """The samples due at one tick (None for a sensor not due, or disabled).
 
     Attributes:

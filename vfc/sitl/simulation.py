@@ -192,32 +192,31 @@ class Simulation:
         self.vehicle.world_changed()   # the world may have changed since the last tick (a swarm's wind)
         if self.params.version != self._sim_param_version:
             self._apply_sim_params()
-        quad = self.quad
-        readings = self.sensors.sample(quad, self.tick, self.base_rate)
-        self.readings = readings
+        quad, fc, tick = self.quad, self.fc, self.tick
+        readings = self.readings = self.sensors.sample(quad, tick, self.base_rate)
         est = self.estimator.update(readings, self.ctrl_dt)
-        if self.fc.cfg.use_truth:   # the estimator still runs, so its error stays observable
+        if fc.cfg.use_truth:   # the estimator still runs, so its error stays observable
             est = self.truth_estimator.update(readings, self.ctrl_dt)
         self.estimate = est
-        if readings.imu is not None:
-            self.last_imu = readings.imu
-        if readings.baro is not None:
-            self.last_baro = readings.baro
-        if readings.mag is not None:
-            self.last_mag = readings.mag
-        gps = readings.gps
+        imu, baro, gps, mag = readings.imu, readings.baro, readings.gps, readings.mag
+        if imu is not None:
+            self.last_imu = imu
+        if baro is not None:
+            self.last_baro = baro
+        if mag is not None:
+            self.last_mag = mag
         if gps is not None:
             self.last_gps = gps
-            self.fc.gps_fix = gps.fix_type >= GpsFix.FIX_3D
+            fc.gps_fix = gps.fix_type >= GpsFix.FIX_3D
         elif not self.sensors.gps.enabled:
-            self.fc.gps_fix = False
-        if self.fc.armed and not self._was_armed:
+            fc.gps_fix = False
+        armed = fc.armed
+        if armed and not self._was_armed:
             self.estimator.finish_alignment()   # armed: it may move now, the at-rest alignment is over
-        self._was_armed = self.fc.armed
-        self.scheduler.run(self.tick)
-        cmd = self.fc.rotor_commands
-        quad.step(cmd, self.ctrl_dt)
-        self.tick += self.ctrl_ticks
+        self._was_armed = armed
+        self.scheduler.run(tick)
+        quad.step(fc.rotor_commands, self.ctrl_dt)
+        self.tick = tick + self.ctrl_ticks
         for obs in self.observers:
             obs(self)
 
