@@ -27,6 +27,7 @@ from vfc.orbit import OrbitRequest, clamp_request
 from vfc.params import ParamRegistry
 from vfc.px4_policy import Intention
 from vfc.snapshot import SensorReport, TruthState, VehicleFigures, VehicleSnapshot
+from vfc.tracking import cross_track_error
 from vfc.types import ACCEPTED, CommandResult, Event, Mode, Result, Severity, Sticks
 
 _make_snapshot = VehicleSnapshot._make   # checks the field count
@@ -163,7 +164,6 @@ class Vehicle:
         t = fc.target
         runner = fc.mission_runner
         target = runner._target
-        leg = fc.guidance.leg
         volt, cur, mah, rem = fc.battery
         rate = h.tick_rate
         truth = h.truth
@@ -183,7 +183,7 @@ class Vehicle:
             # mission progress
             runner.current, len(fc.mission.items), runner.executor.state, runner.paused, target,
             math.dist(pos, target) if target is not None else 0.0,
-            leg.cross_track_error(pos) if leg is not None else 0.0,    # vfc.tracking.cross_track_error
+            cross_track_error(fc),
             # setpoints
             (rp[0], rp[1], rp[2]), (rv[0], rv[1], rv[2]), (ra[0], ra[1], ra[2]), ref.yaw,
             (t.roll, t.pitch, t.yaw), t.yaw_rate, t.thrust,
