@@ -417,7 +417,8 @@ class Imu:
         gb, ab = self.gyro_bias, self.accel_bias
         if self.noise_free:
             return ImuSample(time, (p, q, r), (fx, fy, fz))
-        e = self._noise.next()
+        rows = self._noise._rows   # the next noise row without a call (every tick): _Normals.next inlined
+        e = rows.pop() if rows else self._noise.next()
         sg, sa = self.config.gyro_noise_std, self.config.accel_noise_std
         return ImuSample(time,
                          (p + gb[0] + sg * e[0], q + gb[1] + sg * e[1], r + gb[2] + sg * e[2]),
