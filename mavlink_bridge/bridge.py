@@ -122,6 +122,7 @@ class MavlinkBridge:
         return self.mission_store.offset
 
     def _attach(self) -> None:
+        self._tick_rate = self.vehicle.tick_rate   # read by every round
         self.vehicle.add_listener(self._on_event)
         self.vehicle.set_gcs_link_watched()
         self.flavour.attach()
@@ -266,7 +267,9 @@ class MavlinkBridge:
             if armable != self._armable:      # tell clients at once, not at the next SYS_STATUS
                 self._armable = armable
                 self.send_now(mav.MAVLINK_MSG_ID_SYS_STATUS)
-        due = self.streams.due(int(tick * 1_000_000 // vehicle.tick_rate))   # now_us() of this tick
+        now_us = int(tick * 1_000_000 // self._tick_rate)   # now_us() of this tick
+        streams = self.streams
+        due = streams.due(now_us) if now_us >= streams.earliest_us else None
         if due:
             ctx = self._context()
             for msg_id in due:

@@ -340,7 +340,7 @@ class StreamTable:
     def __init__(self) -> None:
         self.interval_us: dict[int, int] = {}
         self.next_us: dict[int, int] = {}
-        self._earliest = 0
+        self.earliest_us = 0   # no stream is due before it (the bridge skips ``due`` until then: every tick)
         for msg_id, (_, rate) in STREAMS.items():
             self.set_rate(msg_id, rate, now_us=0)
 
@@ -358,7 +358,7 @@ class StreamTable:
         iv = max(1, round(1e6 / rate_hz))
         self.interval_us[msg_id] = iv
         self.next_us[msg_id] = now_us
-        self._earliest = min(self._earliest, now_us)
+        self.earliest_us = min(self.earliest_us, now_us)
 
     def set_interval(self, msg_id: int, interval_us: int, now_us: int) -> None:
         """SET_MESSAGE_INTERVAL semantics: -1 disables, 0 restores the default, >0 sets the interval."""
@@ -370,11 +370,11 @@ class StreamTable:
         else:
             self.interval_us[msg_id] = interval_us
             self.next_us[msg_id] = now_us
-            self._earliest = min(self._earliest, now_us)
+            self.earliest_us = min(self.earliest_us, now_us)
 
     def due(self, now_us: int) -> list[int]:
         """Message ids due at ``now_us``; each is rescheduled one interval later (no catch-up bursts)."""
-        if now_us < self._earliest:
+        if now_us < self.earliest_us:
             return []
         out = []
         for msg_id, nxt in self.next_us.items():
@@ -382,5 +382,5 @@ class StreamTable:
                 out.append(msg_id)
                 iv = self.interval_us[msg_id]
                 self.next_us[msg_id] = nxt + iv if now_us - nxt < iv else now_us + iv
-        self._earliest = min(self.next_us.values(), default=1 << 62)
+        self.earliest_us = min(self.next_us.values(), default=1 << 62)
         return out
