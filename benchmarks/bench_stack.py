@@ -88,9 +88,12 @@ def fly(with_bridge: bool, log_path: Path | None = None,
 
 def reference_rate(steps: int = 40_000) -> float:
     """Steps per second of the shared plain-Python RK4 reference (quad_rk4.py), in this process."""
-    path = ROOT.parent / "shared" / "tools" / "limit" / "quad_rk4.py"
-    if not path.exists():
+    # ../shared beside the main checkout; a worktree under /work/wt has it two levels up
+    candidates = [p / "shared" / "tools" / "limit" / "quad_rk4.py" for p in (ROOT.parent, ROOT.parent.parent)]
+    found = [p for p in candidates if p.exists()]
+    if not found:
         return math.nan
+    path = found[0]
     ns: dict = {}
     exec(compile(path.read_text(), str(path), "exec"), ns)   # the reference's functions, not its __main__
     s = [0, 0, 10, 0, 0, 0, 0.01, 0.02, 0, 0, 0, 0]
