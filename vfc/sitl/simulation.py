@@ -169,16 +169,14 @@ class Simulation:
         """The airframe's true state now."""
         q = self.quad
         s = q.state
-        return TruthState(position=(s[0], s[1], s[2]), velocity=(s[3], s[4], s[5]), quaternion=(s[6], s[7], s[8], s[9]),
-                          euler=q.euler, body_rates=(s[10], s[11], s[12]), rotor_speeds=(s[13], s[14], s[15], s[16]),
-                          specific_force=q.specific_force, wind=q.wind, on_ground=q.on_ground, crashed=q.crashed)
+        return TruthState(s[0:3], s[3:6], s[6:10], q.euler, s[10:13], s[13:17],  # type: ignore[arg-type]
+                          q.specific_force, q.wind, q.on_ground, q.crashed)
 
     def sensor_report(self) -> SensorReport:
         """Which sensors send and their latest samples."""
         sn = self.sensors
-        return SensorReport(imu_enabled=sn.imu.enabled, baro_enabled=sn.baro.enabled, gps_enabled=sn.gps.enabled,
-                            mag_enabled=sn.mag.enabled, imu=self.last_imu, baro=self.last_baro, gps=self.last_gps,
-                            mag=self.last_mag)
+        return SensorReport(sn.imu.enabled, sn.baro.enabled, sn.gps.enabled, sn.mag.enabled,
+                            self.last_imu, self.last_baro, self.last_gps, self.last_mag)
 
     def _describe(self) -> dict[str, object]:
         return {"physics_backend": self.quad.backend, "airframe": asdict(self.airframe)}
@@ -194,32 +192,31 @@ class Simulation:
         self.vehicle.world_changed()   # the world may have changed since the last tick (a swarm's wind)
         if self.params.version != self._sim_param_version:
             self._apply_sim_params()
-        quad = self.quad
-        readings = self.sensors.sample(quad, self.tick, self.base_rate)
-        self.readings = readings
+        quad, fc, tick = self.quad, self.fc, self.tick
+        readings = self.readings = self.sensors.sample(quad, tick, self.base_rate)
         est = self.estimator.update(readings, self.ctrl_dt)
-        if self.fc.cfg.use_truth:   # the estimator still runs, so its error stays observable
+        if fc.cfg.use_truth:   # the estimator still runs, so its error stays observable
             est = self.truth_estimator.update(readings, self.ctrl_dt)
         self.estimate = est
-        if readings.imu is not None:
-            self.last_imu = readings.imu
-        if readings.baro is not None:
-            self.last_baro = readings.baro
-        if readings.mag is not None:
-            self.last_mag = readings.mag
-        gps = readings.gps
+        imu, baro, gps, mag = readings.imu, readings.baro, readings.gps, readings.mag
+        if imu is not None:
+            self.last_imu = imu
+        if baro is not None:
+            self.last_baro = baro
+        if mag is not None:
+            self.last_mag = mag
         if gps is not None:
             self.last_gps = gps
-            self.fc.gps_fix = gps.fix_type >= GpsFix.FIX_3D
+            fc.gps_fix = gps.fix_type >= GpsFix.FIX_3D
         elif not self.sensors.gps.enabled:
-            self.fc.gps_fix = False
-        if self.fc.armed and not self._was_armed:
+            fc.gps_fix = False
+        armed = fc.armed
+        if armed and not self._was_armed:
             self.estimator.finish_alignment()   # armed: it may move now, the at-rest alignment is over
-        self._was_armed = self.fc.armed
-        self.scheduler.run(self.tick)
-        cmd = self.fc.rotor_commands
-        quad.step(cmd, self.ctrl_dt)
-        self.tick += self.ctrl_ticks
+        self._was_armed = armed
+        self.scheduler.run(tick)
+        quad.step(fc.rotor_commands, self.ctrl_dt)
+        self.tick = tick + self.ctrl_ticks
         for obs in self.observers:
             obs(self)
 
