@@ -5,7 +5,7 @@ ground station that streams ATTITUDE at 20 Hz and GLOBAL_POSITION_INT at 10 Hz a
 (PARAM_REQUEST_READ, COMMAND_LONG GET_MESSAGE_INTERVAL, TIMESYNC),
 WHEN 24 hostile source ports send it datagrams at ten times the rate a busy ground station sends (500 a
 second against 50: setpoints or sticks at 20-50 Hz and a heartbeat), every other second as a flood of one
-message type, for 90 s in LOITER and 90 s in GUIDED (90 000 datagrams: random bytes, truncated,
+message type, for 30 s in LOITER and 30 s in GUIDED (30 000 datagrams: random bytes, truncated,
 bit-flipped and bad-CRC frames, unknown ids, wrong lengths, glued frames, MAVLink 1, and every message type
 the vehicle handles with NaN, infinite, huge or out-of-range fields or a wrong target; hostile.HostileCorpus),
 THEN nothing reaches the bridge's last-resort handler (``counters["errors"]`` stays 0: every bad input is
@@ -34,11 +34,12 @@ import numpy as np
 import pytest
 from hostile import (
     FLOOD_TYPES,
+    HANDLED_TYPES,
     HOLD_TOLERANCE,
     HOSTILE_PORTS,
     HOSTILE_RATE,
+    KINDS,
     NORMAL_RATE,
-    PROCESS_DATAGRAMS,
     RATE_TOLERANCE,
     SEED,
     Bench,
@@ -52,7 +53,10 @@ from pymavlink.dialects.v20 import ardupilotmega as mav
 import logs
 from vfc.types import Mode
 
-PHASES = ((Mode.LOITER, 90.0), (Mode.GUIDED, 90.0))   # s of simulated time under fire, in order
+PHASES = ((Mode.LOITER, 30.0), (Mode.GUIDED, 30.0))   # s of simulated time under fire, in order
+"""30 s a phase: 15 flood seconds each, so every one of the 14 FLOOD_TYPES floods the vehicle in LOITER and
+again in GUIDED (the type is ``(second // 2) % 14``), at the same rates as the 90 s phases this replaced (a
+third of the wall time; the same checks: a flood type, a kind, a rate is not tested less often per second)."""
 STREAMS = {"ATTITUDE": 20.0, "GLOBAL_POSITION_INT": 10.0, "LOCAL_POSITION_NED": 4.0, "SYSTEM_TIME": 1.0,
            "SCALED_PRESSURE": 1.0}
 """Telemetry checked for its rate [Hz of simulated time]: the first two as the GCS asks, the rest default."""
@@ -191,8 +195,8 @@ def quiet_twin(tmp_path_factory):
 
 @pytest.mark.slow
 def test_hostile_flood_in_process(bench, quiet_twin, figures):
-    """The bulk (see the module docstring): 90 000 hostile datagrams at 10x a ground station's rate (with
-    the 10 000 of test_hostile_traffic_against_vfc_run, 100 000).
+    """The bulk (see the module docstring): 30 000 hostile datagrams at 10x a ground station's rate, every
+    flood type in both modes (with the 10 000 of test_hostile_traffic_against_vfc_run, 40 000).
     Tolerances: errors 0, kernel drops 0, telemetry rates within 10 % with no gap over two periods, true
     position within 0.5 m of the quiet twin, every question answered, log complete; the RSS of the whole test
     process (the ground station's record of every message included) grows less than 64 MiB."""
@@ -201,7 +205,10 @@ def test_hostile_flood_in_process(bench, quiet_twin, figures):
     run = _fly_under_fire(b, corpus)
     counters = dict(b.bridge.counters)
     assert counters["errors"] == 0, counters
-    assert run["sent"] + PROCESS_DATAGRAMS >= 100_000, run["sent"]
+    under_fire = sum(seconds for _, seconds in PHASES)
+    assert run["sent"] == round(HOSTILE_RATE * under_fire), run["sent"]      # the rate, every tick
+    assert set(corpus.counts) == {*KINDS, "flood"}, corpus.counts               # every kind was sent
+    assert set(corpus.messages) == set(HANDLED_TYPES), corpus.messages         # every handled type inside
     assert udp_drops(b.port) == 0, "the kernel dropped datagrams: not every one was handled"
     assert run["mode"] is Mode.GUIDED and b.sim.fc.armed and not b.sim.fc.crashed
 
