@@ -3,7 +3,7 @@ each hostile message the fuzzing first found obeyed is refused on purpose, many 
 the ground station out, and property-based messages (any bytes, any field values, any target, any bad
 PARAM_SET) never reach the bridge's last-resort handler nor change what they must not.
 
-The flood (90 000 datagrams in flight, the quiet twin): test_fuzz_flood.py; memory: test_fuzz_memory.py;
+The flood (30 000 datagrams in flight, the quiet twin): test_fuzz_flood.py; memory: test_fuzz_memory.py;
 against a real ``vfc run``: test_fuzz_vfc_run.py. Figures go to RELIABILITY.md "## Hostile traffic"
 (VFC_RELIABILITY_MD=1).
 """

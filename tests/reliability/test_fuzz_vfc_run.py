@@ -1,5 +1,5 @@
 """Hostile MAVLink traffic against a real ``vfc run`` process: 10 000 datagrams from 6 ports at 10x a ground
-station's rate while a pymavlink ground station keeps asking questions (the in-process bulk, 90 000 more:
+station's rate while a pymavlink ground station keeps asking questions (the in-process bulk, 30 000 more:
 test_fuzz_flood.py). Figures go to RELIABILITY.md "## Hostile traffic" (VFC_RELIABILITY_MD=1).
 """
 
