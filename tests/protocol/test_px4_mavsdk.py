@@ -526,6 +526,18 @@ def _heartbeat(custom_mode: int):
     return lambda mm: mm.get_type() == "HEARTBEAT" and mm.custom_mode == custom_mode
 
 
+def _last_before(listener, since: float, until: float, predicate) -> float | None:
+    """Wall time of the last message after ``since`` and before ``until`` that matches ``predicate``."""
+    return max((t for t, mm in listener.received if since <= t < until and predicate(mm)), default=None)
+
+
+FAILSAFE_TEXTS = ("Failsafe: offboard setpoints lost: hold", "GCS Failsafe")
+
+
+def _texts(listener, since: float) -> list[str]:
+    return [mm.text for mm in listener.messages("STATUSTEXT", since=since)]
+
+
 @pytest.mark.timeout(120)
 def test_offboard_setpoints_and_the_failsafes_when_they_stop(launch_vehicle, mavlink_client, protocol_kit):
     """OFFBOARD: DO_SET_MODE OFFBOARD before any setpoint is refused (TEMPORARILY_REJECTED); with MAVSDK's
@@ -536,9 +548,14 @@ def test_offboard_setpoints_and_the_failsafes_when_they_stop(launch_vehicle, mav
     Then the client is destroyed: its setpoints stop (while it is being destroyed, at 20 Hz until then), so
     0.5 s (below 2 Hz) + COM_OF_LOSS_T (1 s) later the vehicle leaves OFFBOARD for Hold (COM_OBL_RC_ACT 5),
     seen by a silent listener: 1.5 s, within 1.4 s after the destruction began and 1.7 s after it ended (one
-    20 ms watch, a heartbeat period of 0.1 s wall at 10x, the listener's lag); its heartbeats stop too, so
-    COM_DL_LOSS_T (4 s, read back as 4) after the last one (once a wall second, so up to 1 s before)
-    it lands (NAV_DLL_ACT 3, read back as 3): 2.9 s after the destruction began to 4.2 s after it ended."""
+    20 ms watch, the listener's lag); its heartbeats stop too, so COM_DL_LOSS_T (4 s, read back as 4) after
+    the last one (once a wall second, so up to 1 s before) it lands (NAV_DLL_ACT 3, read back as 3): 2.9 s
+    after the destruction began to 4.2 s after it ended. Each switch lies between the last heartbeat of the
+    old mode and the first of the new one: the first new one comes after the switch, so it must be later
+    than the earliest allowed switch; the last old one before it, so it must be earlier than the latest
+    allowed. A busy machine that spaces the heartbeats out (0.1 s wall at 10x when quiet) cannot fail
+    either check; a switch too early or too late still does. Both failsafes announce themselves
+    (STATUSTEXT, waited for with the LAND heartbeat)."""
     listener_port = protocol_kit.free_udp_port()
     listener = mavlink_client(listener_port, heartbeat=False)
     vehicle = launch_vehicle.start(
@@ -546,8 +563,9 @@ def test_offboard_setpoints_and_the_failsafes_when_they_stop(launch_vehicle, mav
         mavlink=[f"udpout:127.0.0.1:{protocol_kit.free_udp_port()}", f"udpout:127.0.0.1:{listener_port}"])
     try:
         f = fly_offboard(vehicle, listener, protocol_kit)
-        protocol_kit.wait_until(lambda: _first(listener, f.closing, _heartbeat(PX4_AUTO_LAND)), 10.0,
-                                "LAND after the data link loss", vehicle.describe)
+        protocol_kit.wait_until(lambda: _first(listener, f.closing, _heartbeat(PX4_AUTO_LAND)) and
+                                all(text in _texts(listener, f.closing) for text in FAILSAFE_TEXTS), 10.0,
+                                "LAND and both failsafe texts after the links' loss", vehicle.describe)
     except BaseException:
         print(vehicle.describe())
         raise
@@ -565,11 +583,15 @@ def test_offboard_setpoints_and_the_failsafes_when_they_stop(launch_vehicle, mav
     assert _first(listener, f.closing - 0.2, _heartbeat(PX4_OFFBOARD)) is not None
     hold = _first(listener, f.closing, _heartbeat(PX4_AUTO_LOITER))
     land = _first(listener, f.closing, _heartbeat(PX4_AUTO_LAND))
+    assert hold is not None and hold < land
+    still_offboard = _last_before(listener, f.closing, hold, _heartbeat(PX4_OFFBOARD))
+    still_hold = _last_before(listener, hold, land, _heartbeat(PX4_AUTO_LOITER))
     span = (f.closing, f.gone)
-    assert hold is not None and hold - f.closing > 1.4 and hold - f.gone < 1.7, (hold, span)
-    assert land - f.closing > 2.9 and land - f.gone < 4.2, (land, span)
-    texts = [mm.text for mm in listener.messages("STATUSTEXT", since=f.closing)]
-    assert "Failsafe: offboard setpoints lost: hold" in texts and "GCS Failsafe" in texts, texts
+    assert hold - f.closing > 1.4 and still_offboard is not None and still_offboard - f.gone < 1.7, \
+        (hold, still_offboard, span)
+    assert land - f.closing > 2.9 and still_hold is not None and still_hold - f.gone < 4.2, (land, still_hold, span)
+    texts = _texts(listener, f.closing)
+    assert all(text in texts for text in FAILSAFE_TEXTS), texts
 
 
 # --- parameters -------------------------------------------------------------------------------------------
