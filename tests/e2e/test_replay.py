@@ -147,9 +147,25 @@ def test_resim_stops_at_a_reboot_instead_of_diverging(launch_vehicle, mavlink_cl
     assert second.returncode == 0, second.stdout + second.stderr
 
 
-def test_bad_replay_options_name_the_option(scripted_flight, e2e_kit, tmp_path):
+def _vfc_in_process(capsys, *args: str) -> tuple[int, str]:
+    """``vfc ARGS`` through ``vfc.app.cli.main`` in this process (the parser and command the console script
+    runs): (exit status, stderr)."""
+    from vfc.app.cli import main
+
+    capsys.readouterr()
+    try:
+        code = main(list(args))
+    except SystemExit as stop:   # argparse's own errors
+        code = stop.code
+    return code, capsys.readouterr().err
+
+
+def test_bad_replay_options_name_the_option(scripted_flight, e2e_kit, tmp_path, capsys):
     """Exit 2 with the option and the value named: --start past the end, --resim with --speed, a bad
-    --speed or --mavlink, a file that is not a log, a log of another physics backend (said, not diverged)."""
+    --speed or --mavlink, a file that is not a log, a log of another physics backend (said, not diverged).
+    The first case runs the console script in a process of its own (its exit status and stderr); the others
+    call the same ``main`` in this process, each an error found before anything starts (a process start
+    apiece added some 15 s of worker time and showed nothing more)."""
     log = str(scripted_flight.log)
     cases = [(("replay", log, "--start", "1e6"), "--start"),
              (("replay", log, "--resim", "--speed", "2"), "--speed"),
@@ -161,6 +177,9 @@ def test_bad_replay_options_name_the_option(scripted_flight, e2e_kit, tmp_path):
     other_backend = tmp_path / "python_backend.mcap"
     _copy_with_metadata(scripted_flight.log, other_backend, "run", "physics_backend", "python")
     cases.append((("replay", str(other_backend), "--resim"), "python physics backend"))
-    for args, named in cases:
-        done = e2e_kit.vfc(*args)
-        assert done.returncode == 2 and named in done.stderr, (args, done.stdout, done.stderr)
+    (args, named), *others = cases
+    done = e2e_kit.vfc(*args)
+    assert done.returncode == 2 and named in done.stderr, (args, done.stdout, done.stderr)
+    for args, named in others:
+        code, err = _vfc_in_process(capsys, *args)
+        assert code == 2 and named in err, (args, code, err)
