@@ -442,9 +442,11 @@ def _progress_on(stream: TextIO, what: str) -> Callable[[float, float], None] | 
 
 
 def replay_command(path: str, speed: float = 1.0, links: list[LinkSpec] | None = None,
-                   start: float | None = None, end: float | None = None, out: TextIO = sys.stdout,
-                   err: TextIO = sys.stderr) -> int:
-    """``vfc replay LOG``: re-stream the flight's MAVLink to ``links`` (default udpout:127.0.0.1:14550)."""
+                   start: float | None = None, end: float | None = None, out: TextIO | None = None,
+                   err: TextIO | None = None) -> int:
+    """``vfc replay LOG``: re-stream the flight's MAVLink to ``links`` (default udpout:127.0.0.1:14550);
+    ``out``/``err`` default to the sys.stdout/sys.stderr of the call (not of the import)."""
+    out, err = out or sys.stdout, err or sys.stderr
     flight = logs.read(path)
     frames = outgoing_frames(flight, start, end)
     targets = links or [LinkSpec("udpout", "127.0.0.1", 14550)]
@@ -468,9 +470,11 @@ def replay_command(path: str, speed: float = 1.0, links: list[LinkSpec] | None =
     return 0
 
 
-def resim_command(path: str, out: TextIO = sys.stdout, err: TextIO = sys.stderr) -> int:
+def resim_command(path: str, out: TextIO | None = None, err: TextIO | None = None) -> int:
     """``vfc replay LOG --resim``: 0 when the re-simulation matches the log exactly, 1 on divergence
-    (``ResimError``, a ValueError, for a log that cannot be re-simulated)."""
+    (``ResimError``, a ValueError, for a log that cannot be re-simulated); ``out``/``err`` as
+    ``replay_command``'s."""
+    out, err = out or sys.stdout, err or sys.stderr
     flight = logs.read(path)
     progress = _progress_on(err, "re-simulating")
     result = resimulate(flight, progress)
