@@ -102,12 +102,14 @@ class Flight:
 
     def lose_gcs(self, failsafe_mode: int) -> float:
         """Cut the link both ways; wait for the failsafe; return its delay [s of wall time] after the last
-        heartbeat the proxy let through. The mode must become ``failsafe_mode``."""
+        heartbeat the proxy let through. The mode must become ``failsafe_mode``.
+
+        The last heartbeat is read once the failsafe has fired: one the proxy received before the cut may be
+        passed on just after it (its thread forwards what it already holds; on a busy machine a heartbeat
+        due at the cut often is), and the vehicle counts from that one."""
         time.sleep(1.1)   # a heartbeat just went through: the delay is measured from a fresh one
         cut = time.monotonic()
         self.proxy.set(uplink=CUT, downlink=CUT)
-        last_heartbeat = max(t for t, frame in self.proxy.forwarded("up")
-                             if _is_heartbeat(frame) and t <= cut)
 
         def failsafe():
             return next((t for t, text in self.texts(cut) if text == "GCS Failsafe"), None)
@@ -116,6 +118,7 @@ class Flight:
         self.kit.wait_until(lambda: any(text == f"Mode {name} (GCS Failsafe)" for _, text in self.texts(cut)),
                             5, f"Mode {name} (GCS Failsafe)", lambda: str(self.texts(cut)))
         self.kit.wait_until(lambda: self.mode() == failsafe_mode, 5, f"{name} in HEARTBEAT")
+        last_heartbeat = max(t for t, frame in self.proxy.forwarded("up") if _is_heartbeat(frame))
         return fired - last_heartbeat
 
     def link_back_keeps(self, failsafe_mode: int) -> None:
