@@ -3,8 +3,8 @@
 ``python3 dev.py test`` hands whole files to two pytest-xdist workers (``--dist loadfile``) in collection
 order, each worker taking the next file when it runs short; handing the files out longest first keeps one
 worker from being left alone with a long file at the end. ``SLOWEST_FIRST`` lists the files with the most
-worker time, longest first (measured with ``python3 dev.py test -q --durations=120``, summed per file; update
-it when a file's time changes much); after them come the other files that hold a ``slow`` test, then the
+worker time, longest first (measured with ``python3 dev.py test -q --durations=0`` on a quiet machine, summed per
+file; update it when a file's time changes much); after them come the other files that hold a ``slow`` test, then the
 rest. The order within a file is kept, and so is the order of the other files.
 
 pytest-xdist (3.6 and later) would by default re-sort the files by their number of tests
@@ -21,30 +21,30 @@ import pytest
 
 TESTS = Path(__file__).resolve().parent
 SLOWEST_FIRST = (
-    "protocol/test_mavsdk.py",
     "reliability/test_fuzz_flood.py",
-    "e2e/test_replay.py",
-    "reliability/test_fuzz_memory.py",
-    "unit/test_fleet.py",
-    "sweep/test_cluster.py",
+    "protocol/test_mavsdk.py",
     "reliability/test_gcs_loss.py",
-    "sweep/test_local.py",
     "reliability/test_lossy_links.py",
-    "protocol/test_offboard.py",
+    "protocol/test_pymavlink.py",
+    "protocol/test_arducopter_answers.py",
+    "e2e/test_replay.py",
     "protocol/test_px4_mavsdk.py",
     "protocol/test_ftp_logs.py",
-    "protocol/test_arducopter_answers.py",
-    "protocol/test_pymavlink.py",
-    "testing/test_example_project.py",
+    "protocol/test_offboard.py",
     "protocol/test_px4_grpc.py",
-    "reliability/test_fuzz_vfc_run.py",
-    "paper/test_control_examples.py",
-    "testing/test_docs_example.py",
-    "reliability/test_faults.py",
-    "reliability/test_param_extremes.py",
-    "protocol/test_px4_user.py",
-    "reliability/test_fuzz.py",
+    "testing/test_example_project.py",
+    "reliability/test_signing.py",
     "protocol/test_mavproxy.py",
+    "reliability/test_fuzz_vfc_run.py",
+    "swarm/test_swarm_mavproxy_multi.py",
+    "reliability/test_fuzz_memory.py",
+    "sweep/test_cluster.py",
+    "swarm/test_swarm_formation_pymavlink.py",
+    "protocol/test_example_pymavlink.py",
+    "unit/test_fleet.py",
+    "sweep/test_local.py",
+    "protocol/test_px4_user.py",
+    "e2e/test_log_crash.py",
 )
 """The files with the most worker time, longest first (paths under tests/)."""
 
