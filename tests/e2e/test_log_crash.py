@@ -21,6 +21,7 @@ import pytest
 from mcap.reader import make_reader
 
 import logs
+from logs.writer import DEFAULT_RATE
 
 pytestmark = [pytest.mark.protocol, pytest.mark.timeout(120)]
 
@@ -56,8 +57,8 @@ def test_sigkill_mid_flight_loses_at_most_the_last_second(launch_vehicle, mavlin
 
 def test_sigterm_writes_a_complete_indexed_file(scripted_flight):
     """SIGTERM: summary present (make_reader's statistics count every message logs.read sees), complete is
-    True, and the last state sample is within one log period (0.04 s) of the 'stopped at t' the vehicle
-    printed (to the 0.1 s it prints)."""
+    True, and the last state sample is within one log period (0.05 s: 20 Hz) of the 'stopped at t' the vehicle
+    printed (rounded to 0.1 s: +-0.05 s), with 1 ms for the decimal rounding of both figures."""
     with open(scripted_flight.log, "rb") as f:
         summary = make_reader(f).get_summary()
     assert summary is not None and summary.statistics is not None
@@ -67,4 +68,4 @@ def test_sigterm_writes_a_complete_indexed_file(scripted_flight):
     stopped = re.search(r"stopped at t = ([0-9.]+) s", scripted_flight.vehicle.output())
     assert stopped is not None, scripted_flight.vehicle.output()
     t_last = float(flight.series("/vehicle/state")["t"][-1])
-    assert abs(t_last - float(stopped.group(1))) <= 0.05 + 0.04, (t_last, stopped.group(1))
+    assert abs(t_last - float(stopped.group(1))) <= 1 / DEFAULT_RATE + 0.05 + 0.001, (t_last, stopped.group(1))

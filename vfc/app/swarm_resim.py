@@ -35,10 +35,11 @@ def _swarm_argv(flight: FlightLog) -> list[str]:
     return argv[argv.index("swarm") + 1:]
 
 
-def resimulate_swarm(paths: list[str], parse: Callable[[list[str]], SwarmOptions], out: TextIO = sys.stdout) -> int:
+def resimulate_swarm(paths: list[str], parse: Callable[[list[str]], SwarmOptions], out: TextIO | None = None) -> int:
     """Re-simulate the swarm run of ``paths``; 0 when every vehicle matches its log, 1 at the first divergence
     (``ResimError`` for logs that are not one whole swarm run). ``parse(argv)`` turns the logged ``vfc swarm``
-    arguments into ``SwarmOptions``."""
+    arguments into ``SwarmOptions``; ``out`` defaults to the sys.stdout of the call (not of the import)."""
+    out = out or sys.stdout
     flights = [logs.read(p) for p in paths]
     argvs = {tuple(_swarm_argv(f)) for f in flights}
     if len(argvs) != 1:
