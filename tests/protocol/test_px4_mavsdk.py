@@ -533,6 +533,18 @@ def _last_before(listener, since: float, until: float, predicate) -> float | Non
 
 FAILSAFE_TEXTS = ("Failsafe: offboard setpoints lost: hold", "GCS Failsafe")
 LOAD_LAG = 0.8     # s of wall time a busy machine may add to a link failsafe's upper bound (see the test)
+AWAIT_LAND = 30.0  # s of wall time to wait for LAND and the texts; how soon they came is asserted after it
+
+
+def _heard_since(listener, since: float) -> str:
+    """What the listener heard after ``since`` (the modes of the heartbeats with the wall times each was first
+    and last heard, and the texts): the failure message of a wait that timed out."""
+    modes: dict[int, list[float]] = {}
+    for t, mm in listener.received:
+        if t >= since and mm.get_type() == "HEARTBEAT":
+            modes.setdefault(mm.custom_mode, [t, t])[1] = t
+    spans = ", ".join(f"mode {m:#x} {a - since:.2f}-{b - since:.2f} s" for m, (a, b) in modes.items())
+    return f"heard after the close: {spans or 'no heartbeat'}; texts {_texts(listener, since)}"
 
 
 def _texts(listener, since: float) -> list[str]:
@@ -559,7 +571,8 @@ def test_offboard_setpoints_and_the_failsafes_when_they_stop(launch_vehicle, mav
     on a busy machine the vehicle reads the last setpoint late and the listener's thread stamps what it
     reads late (measured: the last OFFBOARD heartbeat 2.07 s after the destruction ended, with the suite's
     other worker and other sessions beside it, load 5). Both failsafes announce themselves (STATUSTEXT,
-    waited for with the LAND heartbeat)."""
+    waited for with the LAND heartbeat for up to AWAIT_LAND, 30 s of wall time: a
+    load margin only, since how soon they came is what the bounds above assert)."""
     listener_port = protocol_kit.free_udp_port()
     listener = mavlink_client(listener_port, heartbeat=False)
     vehicle = launch_vehicle.start(
@@ -568,8 +581,9 @@ def test_offboard_setpoints_and_the_failsafes_when_they_stop(launch_vehicle, mav
     try:
         f = fly_offboard(vehicle, listener, protocol_kit)
         protocol_kit.wait_until(lambda: _first(listener, f.closing, _heartbeat(PX4_AUTO_LAND)) and
-                                all(text in _texts(listener, f.closing) for text in FAILSAFE_TEXTS), 10.0,
-                                "LAND and both failsafe texts after the links' loss", vehicle.describe)
+                                all(text in _texts(listener, f.closing) for text in FAILSAFE_TEXTS), AWAIT_LAND,
+                                "LAND and both failsafe texts after the links' loss",
+                                lambda: f"{_heard_since(listener, f.closing)}\n{vehicle.describe()}")
     except BaseException:
         print(vehicle.describe())
         raise
