@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 import os
 import select
+import socket
 import threading
 import time
 from collections.abc import Callable
@@ -13,6 +14,13 @@ from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     from pymavlink.dialects.v20.ardupilotmega import MAVLink, MAVLink_message
+
+
+RECEIVE_BUFFER = 4 << 20
+"""Bytes of socket receive buffer asked for (the kernel gives at most net.core.rmem_max): at the default
+(212 992 here, about 300 small datagrams) a vehicle streaming at --speedup 10 overflows it within half a second
+while this client's thread waits for the CPU on a busy machine, and the datagrams lost are a test's evidence
+(a failsafe's STATUSTEXT was, beside two CPU-bound processes)."""
 
 
 class MavlinkClient:
@@ -37,6 +45,7 @@ class MavlinkClient:
         self.port = port
         self.conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=source_system,
                                                source_component=source_component, dialect="ardupilotmega")
+        self.conn.port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECEIVE_BUFFER)
         self.mavlink = mavutil.mavlink
         self.received: list[tuple[float, MAVLink_message]] = []
         self._heartbeat = heartbeat
