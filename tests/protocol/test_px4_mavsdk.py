@@ -356,6 +356,12 @@ def test_battery_drains(flight):
     assert max(x.current_battery_a for x in b) > 2.0 and b[-1].capacity_consumed_ah > b[0].capacity_consumed_ah
 
 
+def _changes(values: list) -> list:
+    """``values`` without consecutive repeats: the changes. MAVSDK's first callback (the mode it had before
+    arming) can be stamped after the arm mark when its thread waits for the CPU, repeating the polled value."""
+    return [x for i, x in enumerate(values) if i == 0 or x != values[i - 1]]
+
+
 @pytest.mark.timeout(60)
 def test_flight_modes_armed_in_air_landed_state(flight):
     """flight_mode (MAVSDK reports changes; the first value is the one polled before arming) follows PX4's
@@ -364,7 +370,7 @@ def test_flight_modes_armed_in_air_landed_state(flight):
     allows arming, as PX4); then Takeoff -> Land -> Hold. in_air and landed_state follow: on the ground,
     TAKING_OFF, IN_AIR, LANDING (the RTL's descent), ON_GROUND."""
     c, m, v = flight.client, flight.marks, flight.values
-    modes = [v["mode_before_arm"]] + [x for t, x in c.mode_log if m["arm"] <= t <= m["arm2"]]
+    modes = _changes([v["mode_before_arm"]] + [x for t, x in c.mode_log if m["arm"] <= t <= m["arm2"]])
     assert modes == [FlightMode.HOLD, FlightMode.TAKEOFF, FlightMode.HOLD, FlightMode.MISSION, FlightMode.HOLD,
                      FlightMode.MISSION, FlightMode.RETURN_TO_LAUNCH, FlightMode.HOLD,
                      FlightMode.RETURN_TO_LAUNCH, FlightMode.HOLD], modes
