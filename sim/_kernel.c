@@ -24,6 +24,8 @@
 #include <Python.h>
 #include <math.h>
 
+#include "_kernel_api.h"
+
 /* Layout shared with sim/dynamics.py; the tests check these against the Python names. */
 #define STATE_SIZE 17
 #define PARAM_SIZE 37
@@ -506,6 +508,36 @@ static PyTypeObject KernelType = {
     .tp_methods = Kernel_methods,
 };
 
+/* ---------------------------------------------------------------------------------------------------------
+ * The C API for other extensions (sim/_kernel_api.h).
+ */
+static void api_step(PyObject *kernel, const double *cmd, long n, double h)
+{
+    kernel_step((KernelObject *)kernel, cmd, n, h);
+}
+
+static const double *api_state(PyObject *kernel)
+{
+    return ((KernelObject *)kernel)->s;
+}
+
+static const double *api_aux(PyObject *kernel)
+{
+    return ((KernelObject *)kernel)->aux;
+}
+
+static SimKernelAPI kernel_api = {SIM_KERNEL_API_VERSION, &KernelType, api_step, api_state, api_aux};
+
+/* m.name = a capsule of pointer (PyModule_Add is 3.13's). */
+static int add_capsule(PyObject *m, const char *name, void *pointer, const char *capsule_name)
+{
+    PyObject *capsule = PyCapsule_New(pointer, capsule_name, NULL);
+    if (capsule == NULL) return -1;
+    int rc = PyModule_AddObjectRef(m, name, capsule);
+    Py_DECREF(capsule);
+    return rc;
+}
+
 static struct PyModuleDef kernel_module = {
     PyModuleDef_HEAD_INIT,
     .m_name = "sim._kernel",
@@ -521,7 +553,8 @@ PyMODINIT_FUNC PyInit__kernel(void)
     if (PyModule_AddObjectRef(m, "Kernel", (PyObject *)&KernelType) < 0
         || PyModule_AddIntConstant(m, "STATE_SIZE", STATE_SIZE) < 0
         || PyModule_AddIntConstant(m, "PARAM_SIZE", PARAM_SIZE) < 0
-        || PyModule_AddIntConstant(m, "AUX_SIZE", AUX_SIZE) < 0) {
+        || PyModule_AddIntConstant(m, "AUX_SIZE", AUX_SIZE) < 0
+        || add_capsule(m, "_C_API", &kernel_api, SIM_KERNEL_API_NAME) < 0) {
         Py_DECREF(m);
         return NULL;
     }

@@ -174,6 +174,12 @@ class Quadcopter:
         return self._time
 
     @property
+    def kernel(self):
+        """The physics kernel stepping this airframe (``sim._kernel.Kernel`` when ``backend`` is "c", else
+        ``sim.dynamics.PyKernel``); its state is ``state``. Read-only use: change it through this class."""
+        return self._kernel
+
+    @property
     def state(self) -> tuple[float, ...]:
         """The raw 17-element state (see ``sim.dynamics``)."""
         return self._s

@@ -47,6 +47,8 @@
 #include <structmember.h>
 #include <math.h>
 
+#include "_estimator_api.h"
+
 /* Attribute names, interned once at import. */
 enum {
     A_QW, A_QX, A_QY, A_QZ, A_BX, A_BY, A_BZ, A_COMP_X, A_COMP_Y, A_ERR_X, A_ERR_Y, A_YAW_ERR, A_GRAVITY,
@@ -750,8 +752,7 @@ static PyObject *py_constants(PyObject *module, PyObject *const *args, Py_ssize_
     Py_RETURN_NONE;
 }
 
-enum { H_IMU, H_BARO, H_GPS, H_MAG, H_CONFIG, H_ATT, H_UP, H_EAST, H_NORTH, H_WATCH, H_BARO_REF, H_GYRO,
-       H_ACCEL, H_FIELD, H_ACC_IN, H_T, H_LTP, H_LTP_C, H_LTP_O, H_GPS_VELOCITY, H_GPS_REF, H_GPS_PREV,
+enum { H_CONFIG, H_ATT, H_UP, H_EAST, H_NORTH, H_WATCH, H_BARO_REF, H_FIELD, H_ACC_IN, H_T, H_LTP, H_LTP_C, H_LTP_O, H_GPS_VELOCITY, H_GPS_REF, H_GPS_PREV,
        H_NEW_REF, H_NEW_PREV, H_COUNT };
 
 /* Estimator.update(readings, dt) (vfc/estimator/estimator.py), the whole tick, for the ticks it can take:
@@ -759,19 +760,13 @@ enum { H_IMU, H_BARO, H_GPS, H_MAG, H_CONFIG, H_ATT, H_UP, H_EAST, H_NORTH, H_WA
  * and fresh; a magnetometer sample only once the heading is set; a 3D fix only within gps_timeout of the
  * last (not the re-initialisation after a gap) and once constants() was called. Returns the new estimate
  * (and has set est.estimate), or None, having read but changed nothing, for a tick Estimator.update must
- * take. */
-static PyObject *py_update(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+ * take. The samples as the readings hold them: gyro and accel of the IMU sample (NULL: no IMU sample), and
+ * the barometer, GPS and magnetometer samples or None (borrowed references). */
+static PyObject *update_samples(PyObject *est, PyObject *gyro, PyObject *accel, PyObject *baro, PyObject *gps,
+                                PyObject *mag, double dt, PyObject *cls)
 {
     PyObject *h[H_COUNT] = {NULL};
     PyObject *result = NULL;
-    double dt;
-    if (nargs != 4) {
-        PyErr_Format(PyExc_TypeError, "update() takes 4 arguments (est, readings, dt, estimate_class), %zd given",
-                     nargs);
-        return NULL;
-    }
-    PyObject *est = args[0], *readings = args[1], *cls = args[3];
-    if (to_double(args[2], "dt", &dt) < 0) return NULL;
     if (!(dt > 0.0)) Py_RETURN_NONE;   /* Estimator.update raises */
     const Layout *LE = layout_of(est);
     const int initialised = get_truth(est, LE, A_INITIALISED);
@@ -779,14 +774,7 @@ static PyObject *py_update(PyObject *module, PyObject *const *args, Py_ssize_t n
         if (initialised < 0) return NULL;
         Py_RETURN_NONE;                /* the first IMU sample resets: Python */
     }
-    const Layout *LR = layout_of(readings);
-    if ((h[H_IMU] = get_o(readings, LR, A_IMU)) == NULL || (h[H_GPS] = get_o(readings, LR, A_GPS)) == NULL
-        || (h[H_BARO] = get_o(readings, LR, A_BARO)) == NULL || (h[H_MAG] = get_o(readings, LR, A_MAG)) == NULL) {
-        goto done;
-    }
-    PyObject *imu = h[H_IMU], *baro = h[H_BARO], *mag = h[H_MAG];
-    PyObject *gps = h[H_GPS];
-    if (imu == Py_None || (gps != Py_None && !K.set)) goto decline;
+    if (gyro == NULL || (gps != Py_None && !K.set)) goto decline;
     double time, gain_switch, comp_until, err_limit2;
     if (get_d(est, LE, A_TIME, &time) < 0 || get_d(est, LE, A_GAIN_SWITCH, &gain_switch) < 0
         || get_d(est, LE, A_COMP_UNTIL, &comp_until) < 0 || get_d(est, LE, A_ERR_LIMIT2, &err_limit2) < 0) {
@@ -823,8 +811,6 @@ static PyObject *py_update(PyObject *module, PyObject *const *args, Py_ssize_t n
         if (gain_switch != Py_HUGE_VAL || !have_ref || t - w_baro > baro_timeout) goto decline;
         if (get_d(baro, layout_of(baro), A_ALTITUDE, &altitude) < 0) goto done;
     }
-    const Layout *LI = layout_of(imu);
-    if ((h[H_GYRO] = get_o(imu, LI, A_GYRO)) == NULL || (h[H_ACCEL] = get_o(imu, LI, A_ACCEL)) == NULL) goto done;
     if (mag != Py_None && (h[H_FIELD] = get_o(mag, layout_of(mag), A_FIELD_GAUSS)) == NULL) goto done;
 
     /* A 3D fix: _gps_update, unless it re-initialises the horizontal filters after a gap (Python). */
@@ -866,7 +852,7 @@ static PyObject *py_update(PyObject *module, PyObject *const *args, Py_ssize_t n
     /* The tick, in Estimator.update's order. */
     double fw[3];
     if ((h[H_T] = PyFloat_FromDouble(t)) == NULL || set_o(est, LE, A_TIME, h[H_T]) < 0
-        || mahony(att, h[H_GYRO], h[H_ACCEL], dt, fw) < 0) {
+        || mahony(att, gyro, accel, dt, fw) < 0) {
         goto done;
     }
     const double az = fw[2] - gravity;
@@ -984,6 +970,40 @@ done:
     for (int i = 0; i < H_COUNT; i++) Py_XDECREF(h[i]);
     return result;
 }
+
+/* update(est, readings, dt, estimate_class): update_samples with the samples of one SensorReadings. */
+static PyObject *py_update(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+{
+    PyObject *h[6] = {NULL};
+    PyObject *result = NULL;
+    double dt;
+    if (nargs != 4) {
+        PyErr_Format(PyExc_TypeError, "update() takes 4 arguments (est, readings, dt, estimate_class), %zd given",
+                     nargs);
+        return NULL;
+    }
+    PyObject *est = args[0], *readings = args[1], *cls = args[3];
+    if (to_double(args[2], "dt", &dt) < 0) return NULL;
+    if (!(dt > 0.0)) Py_RETURN_NONE;   /* Estimator.update raises */
+    const Layout *LR = layout_of(readings);
+    if ((h[0] = get_o(readings, LR, A_IMU)) == NULL || (h[1] = get_o(readings, LR, A_GPS)) == NULL
+        || (h[2] = get_o(readings, LR, A_BARO)) == NULL || (h[3] = get_o(readings, LR, A_MAG)) == NULL) {
+        goto done;
+    }
+    if (h[0] != Py_None) {
+        const Layout *LI = layout_of(h[0]);
+        if ((h[4] = get_o(h[0], LI, A_GYRO)) == NULL || (h[5] = get_o(h[0], LI, A_ACCEL)) == NULL) goto done;
+    }
+    result = update_samples(est, h[4], h[5], h[2], h[1], h[3], dt, cls);
+done:
+    for (int i = 0; i < 6; i++) Py_XDECREF(h[i]);
+    return result;
+}
+
+/* ---------------------------------------------------------------------------------------------------------
+ * The C API for other extensions (vfc/_estimator_api.h).
+ */
+static VfcEstimatorAPI estimator_api = {VFC_ESTIMATOR_API_VERSION, update_samples};
 
 /* ---------------------------------------------------------------------------------------------------------
  * AttitudeState and AxisState: the filters' numbers as C doubles (T_DOUBLE members), the bases of
@@ -1137,5 +1157,12 @@ PyMODINIT_FUNC PyInit__estimator(void)
         Py_DECREF(m);
         return NULL;
     }
+    PyObject *capsule = PyCapsule_New(&estimator_api, VFC_ESTIMATOR_API_NAME, NULL);
+    if (capsule == NULL || PyModule_AddObjectRef(m, "_C_API", capsule) < 0) {
+        Py_XDECREF(capsule);
+        Py_DECREF(m);
+        return NULL;
+    }
+    Py_DECREF(capsule);
     return m;
 }

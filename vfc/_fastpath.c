@@ -28,6 +28,8 @@
 #include <Python.h>
 #include <math.h>
 
+#include "_fastpath_api.h"
+
 typedef struct {
     PyObject_HEAD
     double kp[3], kd[3], inertia[3];   /* eq. (23) gains [1/s^2], [1/s] and (Ixx, Iyy, Izz) [kg m^2] */
@@ -274,6 +276,16 @@ static PyTypeObject LawType = {
     .tp_methods = Law_methods,
 };
 
+/* ---------------------------------------------------------------------------------------------------------
+ * The C API for other extensions (vfc/_fastpath_api.h).
+ */
+static int api_eval(PyObject *law, const double *euler, const double *nu, const double *target, double *speeds)
+{
+    return law_eval((const LawObject *)law, euler, nu, target, speeds);
+}
+
+static VfcFastpathAPI fastpath_api = {VFC_FASTPATH_API_VERSION, &LawType, api_eval};
+
 static struct PyModuleDef fastpath_module = {
     PyModuleDef_HEAD_INIT,
     .m_name = "vfc._fastpath",
@@ -286,9 +298,13 @@ PyMODINIT_FUNC PyInit__fastpath(void)
     if (PyType_Ready(&LawType) < 0) return NULL;
     PyObject *m = PyModule_Create(&fastpath_module);
     if (m == NULL) return NULL;
-    if (PyModule_AddObjectRef(m, "AttitudeLaw", (PyObject *)&LawType) < 0) {
+    PyObject *capsule = PyCapsule_New(&fastpath_api, VFC_FASTPATH_API_NAME, NULL);
+    if (capsule == NULL || PyModule_AddObjectRef(m, "AttitudeLaw", (PyObject *)&LawType) < 0
+        || PyModule_AddObjectRef(m, "_C_API", capsule) < 0) {
+        Py_XDECREF(capsule);
         Py_DECREF(m);
         return NULL;
     }
+    Py_DECREF(capsule);
     return m;
 }

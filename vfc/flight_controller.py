@@ -359,6 +359,17 @@ class FlightController:
         self.rotor_commands = alloc.rotor_speeds
         return self.rotor_commands
 
+    def compiled_attitude_law(self) -> object | None:
+        """The compiled law (a ``vfc._fastpath.AttitudeLaw``) the next ``attitude_update`` flies with, when that
+        update is sure to take its compiled branch (armed and off the ground or taking off, the law built for
+        the current configuration, ``use_fastpath``); else None. For a harness that evaluates the law itself
+        (vfc.sitl's fused tick): it then sets ``time``, ``est`` and ``rotor_commands`` as ``attitude_update``
+        does, and calls ``attitude_update`` instead when the law saturates."""
+        if (not self.armed or (self.landed and not self.taking_off) or not self.use_fastpath
+                or self._alloc_version != self.cfg.version or self._fast_law is None):
+            return None
+        return getattr(self._fast_law, "__self__", None)
+
     def navigation_update(self, time: float) -> None:
         """Navigation loop: mode guidance, position control, land detection, mission progress."""
         self.time = time

@@ -45,6 +45,7 @@ class Scheduler:
         self.tasks: list[Task] = []
         self._cycle: list[tuple[Callable[[int], None], ...]] = []
         self._cycle_len = 1
+        self.version = 0   # counts the changes of the table (a cached view of it compares this)
 
     def add(self, name: str, rate: float, fn: Callable[[int], None]) -> Task:
         """Add a task; tasks due at the same tick run in the order they were added."""
@@ -67,6 +68,16 @@ class Scheduler:
         n = reduce(lambda a, b: a * b // math.gcd(a, b), periods, 1)
         self._cycle_len = n
         self._cycle = [tuple(t.fn for t, p in zip(self.tasks, periods) if k % p == 0) for k in range(n)]
+        self.version += 1
+
+    @property
+    def cycle_ticks(self) -> int:
+        """Base ticks after which the pattern of due tasks repeats."""
+        return self._cycle_len * self.step
+
+    def due(self, tick: int) -> tuple[Callable[[int], None], ...]:
+        """The functions due at ``tick`` (a multiple of ``step``), in the order ``run`` calls them."""
+        return self._cycle[(tick // self.step) % self._cycle_len]
 
     def run(self, tick: int) -> None:
         """Run the tasks due at ``tick`` (a multiple of ``step``)."""

@@ -7,6 +7,11 @@ tick, navigation 50 Hz, failsafes 10 Hz), then hold the rotor commands for one c
 the physics integrates it at the physics rate (zero-order hold; the substeps run in one kernel call).
 Observers (the MAVLink bridge, the log recorder) are called after each tick. Same configuration and seed
 give the same flight, bit for bit.
+
+Most ticks (7 of 8 at the default rates) are IMU-only: no other sensor and no task but the attitude loop is
+due. With the compiled extensions built, such a tick takes one C call (``vfc.sitl._tick``: the IMU sample,
+the estimator's update and the compiled attitude law) instead of the Python around them, and gives the
+same numbers (``use_fused_tick`` False: every tick runs the Python path, the reference).
 """
 
 from __future__ import annotations
@@ -14,6 +19,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
+from types import ModuleType
 
 import numpy as np
 
@@ -30,8 +36,16 @@ from vfc.flight_controller import FlightController
 from vfc.params import ParamRegistry, ParamSpec, ParamType
 from vfc.scheduler import Scheduler, ticks_per_run
 from vfc.snapshot import SensorReport, TruthState
-from vfc.types import Flavour
+from vfc.types import Flavour, NavEstimate
 from vfc.vehicle import Vehicle, VehicleHarness
+
+_ctick: ModuleType | None
+try:  # the fused IMU-only tick is optional (built by setup.py when a C compiler is present)
+    from vfc.sitl import _tick as _ctick
+except ImportError:  # pragma: no cover - exercised on machines without a compiler
+    _ctick = None
+
+_FUSED_PLAN_MAX = 100_000   # controller ticks: a longer pattern of due sensors and tasks is not tabulated
 
 
 # Simulation-side parameters, as ArduPilot SITL names them: faults and weather a test can inject. Their range
@@ -144,7 +158,8 @@ class Simulation:
         self.scheduler = Scheduler(self.base_rate, step=self.ctrl_ticks)
         if self.fc.habits is not None:   # PX4's policies: first in their tick, on the state the last tick left
             self.scheduler.add("policy", config.navigation_rate, self._policy_task)
-        self.scheduler.add("attitude", config.attitude_rate, self._attitude_task)
+        self._attitude_fn = self._attitude_task   # one bound method: the fused tick's plan compares it by identity
+        self.scheduler.add("attitude", config.attitude_rate, self._attitude_fn)
         self.scheduler.add("navigation", config.navigation_rate, self._navigation_task)
         self.scheduler.add("failsafe", config.failsafe_rate, self._failsafe_task)
         self.failsafe_dt = 1.0 / config.failsafe_rate
@@ -158,6 +173,8 @@ class Simulation:
         self.last_mag: MagSample | None = None
         self._sim_param_version = -1
         self._was_armed = False
+        self.use_fused_tick = True   # False: every tick runs the Python path (the reference)
+        self._fused_plan: tuple[object, list[bool]] | None = None   # (key, IMU-only flag per controller tick)
         self._apply_sim_params()
         self.vehicle = Vehicle(self.fc, VehicleHarness(
             ticks=lambda: self.tick, tick_rate=self.base_rate, truth=self.truth_state,
@@ -192,7 +209,15 @@ class Simulation:
         self.vehicle.world_changed()   # the world may have changed since the last tick (a swarm's wind)
         if self.params.version != self._sim_param_version:
             self._apply_sim_params()
-        quad, fc, tick = self.quad, self.fc, self.tick
+        tick = self.tick
+        if not (self.use_fused_tick and _ctick is not None and self._fused_step(tick)):
+            self._python_step(tick)
+        self.tick = tick + self.ctrl_ticks
+        for obs in self.observers:
+            obs(self)
+
+    def _python_step(self, tick: int) -> None:
+        quad, fc = self.quad, self.fc
         readings = self.readings = self.sensors.sample(quad, tick, self.base_rate)
         est = self.estimator.update(readings, self.ctrl_dt)
         if fc.cfg.use_truth:   # the estimator still runs, so its error stays observable
@@ -216,9 +241,60 @@ class Simulation:
         self._was_armed = armed
         self.scheduler.run(tick)
         quad.step(fc.rotor_commands, self.ctrl_dt)
-        self.tick = tick + self.ctrl_ticks
-        for obs in self.observers:
-            obs(self)
+
+    def _fused_step(self, tick: int) -> bool:
+        """``_python_step`` for an IMU-only tick, its sensor, estimator and attitude-law part in one C call
+        (``vfc.sitl._tick``); False, having done nothing, for a tick that is not one or that it cannot take."""
+        plan = self._fused_plan
+        if plan is None or plan[0] != (self.scheduler.version, self.sensors.config):
+            plan = self._fused_plan = self._make_fused_plan()
+        flags = plan[1]
+        fc, sensors, estimator, quad = self.fc, self.sensors, self.estimator, self.quad
+        if (not flags or not flags[(tick // self.ctrl_ticks) % len(flags)] or not sensors.imu.enabled
+                or fc.cfg.use_truth or fc.armed != self._was_armed or not estimator.use_fastpath
+                or quad.backend != "c"):
+            return False
+        t = tick / self.base_rate
+        dt = self.ctrl_dt
+        readings, est, commands = _ctick.imu_tick(quad.kernel, sensors.imu, tick, t, SensorReadings, ImuSample,
+                                                  estimator, dt, NavEstimate, fc.compiled_attitude_law(), fc.target)
+        self.readings = readings
+        self.last_imu = readings.imu
+        if est is None:   # a tick the Python estimator takes
+            est = estimator.update(readings, dt)
+        self.estimate = est
+        if not sensors.gps.enabled:
+            fc.gps_fix = False
+        if commands is None:   # no compiled law this tick (or it saturates): the attitude loop in Python
+            self.scheduler.run(tick)
+        else:                  # what attitude_update does on its compiled branch
+            fc.time = t
+            fc.est = est
+            fc.rotor_commands = commands
+        quad.step(fc.rotor_commands, dt)
+        return True
+
+    def _make_fused_plan(self) -> tuple[object, list[bool]]:
+        """Which controller ticks of the repeating pattern are IMU-only: the IMU due and no other sensor, the
+        attitude loop the only task (empty: none, or a pattern too long to tabulate)."""
+        key = (self.scheduler.version, self.sensors.config)
+        c = self.ctrl_ticks
+        divisors = self.sensors.divisors(self.base_rate)
+        length = self.scheduler.cycle_ticks // c
+        for d in divisors:
+            period = d // math.gcd(d, c)
+            length = length * period // math.gcd(length, period)
+        if length > _FUSED_PLAN_MAX:
+            return key, []
+        di, db, dg, dm = divisors
+        only_attitude = (self._attitude_fn,)
+        flags = []
+        for k in range(length):
+            tick = k * c
+            due = self.scheduler.due(tick)
+            flags.append(len(due) == 1 and due[0] is only_attitude[0] and tick % di == 0
+                         and tick % db != 0 and tick % dg != 0 and tick % dm != 0)
+        return key, flags
 
     def run(self, seconds: float, until: Callable[[Simulation], bool] | None = None) -> bool:
         """Step for ``seconds`` of simulated time, or until ``until(sim)`` is true (then return True)."""
