@@ -42,6 +42,7 @@ every controller tick).
 from __future__ import annotations
 
 import math
+from array import array
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from enum import IntEnum
@@ -373,20 +374,32 @@ class VehicleTruth(Protocol):
 
 
 class _Normals:
-    """Rows of ``k`` standard normal draws from one Generator, fetched ``_NOISE_BLOCK`` rows at a time."""
+    """Rows of ``k`` standard normal draws from one Generator, drawn ``_NOISE_BLOCK`` rows at a time and
+    handed out last row first.
 
-    __slots__ = ("_k", "_rng", "_rows")
+    ``block`` holds the rows of the last draw, flat (an ``array`` of doubles: the compiled tick of
+    ``vfc.sitl`` reads a row there without a float object per value), and ``left`` how many of them are still
+    to hand out: the next row is ``block[(left - 1) * k:left * k]``.
+    """
+
+    __slots__ = ("_k", "_rng", "block", "left")
 
     def __init__(self, rng: np.random.Generator, k: int) -> None:
         self._rng = rng
         self._k = k
-        self._rows: list[list[float]] = []
+        self.block = array("d")
+        self.left = 0
 
     def next(self) -> list[float]:
         """The next row of ``k`` independent N(0, 1) values."""
-        if not self._rows:
-            self._rows = self._rng.standard_normal((_NOISE_BLOCK, self._k)).tolist()
-        return self._rows.pop()
+        left = self.left
+        if not left:
+            self.block = array("d", self._rng.standard_normal((_NOISE_BLOCK, self._k)).tobytes())
+            left = _NOISE_BLOCK
+        left -= 1
+        self.left = left
+        k = self._k
+        return self.block[left * k:left * k + k].tolist()
 
 
 class Imu:
@@ -417,8 +430,7 @@ class Imu:
         gb, ab = self.gyro_bias, self.accel_bias
         if self.noise_free:
             return ImuSample(time, (p, q, r), (fx, fy, fz))
-        rows = self._noise._rows   # the next noise row without a call (every tick): _Normals.next inlined
-        e = rows.pop() if rows else self._noise.next()
+        e = self._noise.next()
         sg, sa = self.config.gyro_noise_std, self.config.accel_noise_std
         return ImuSample(time,
                          (p + gb[0] + sg * e[0], q + gb[1] + sg * e[1], r + gb[2] + sg * e[2]),

@@ -27,6 +27,8 @@
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
+#include <math.h>
+#include <string.h>
 
 #include "_estimator_api.h"
 #include "_fastpath_api.h"
@@ -36,11 +38,15 @@ static const SimKernelAPI *kernel_api;
 static const VfcEstimatorAPI *estimator_api;
 static const VfcFastpathAPI *fastpath_api;
 
-enum { N_NOISE_FREE, N_GYRO_BIAS, N_ACCEL_BIAS, N_CONFIG, N_GYRO_NOISE_STD, N_ACCEL_NOISE_STD, N_NOISE, N_ROWS,
-       N_NEXT, N_EULER, N_RATES, N_ROLL, N_PITCH, N_YAW, N_YAW_RATE, N_THRUST, N_COUNT };
+enum { N_NOISE_FREE, N_GYRO_BIAS, N_ACCEL_BIAS, N_CONFIG, N_GYRO_NOISE_STD, N_ACCEL_NOISE_STD, N_NOISE, N_LEFT,
+       N_BLOCK, N_NEXT, N_EULER, N_RATES, N_ROLL, N_PITCH, N_YAW, N_YAW_RATE, N_THRUST, N_HOME_ALT,
+       N_PRESSURE_BIAS, N_PRESSURE_NOISE_STD, N_TEMPERATURE_NOISE_STD, N_EARTH_FIELD, N_NOISE_STD, N_BIAS_GAUSS,
+       N_FIELD_ANGLE, N_COUNT };
 static const char *const name_text[N_COUNT] = {
-    "noise_free", "gyro_bias", "accel_bias", "config", "gyro_noise_std", "accel_noise_std", "_noise", "_rows",
-    "next", "euler", "rates", "roll", "pitch", "yaw", "yaw_rate", "thrust",
+    "noise_free", "gyro_bias", "accel_bias", "config", "gyro_noise_std", "accel_noise_std", "_noise", "left",
+    "block", "next", "euler", "rates", "roll", "pitch", "yaw", "yaw_rate", "thrust", "_home_alt",
+    "pressure_bias", "pressure_noise_std", "temperature_noise_std", "earth_field_gauss", "noise_std", "bias_gauss",
+    "_field_angle",
 };
 static PyObject *name[N_COUNT];
 
@@ -170,26 +176,43 @@ done:
     return obj;
 }
 
-/* The IMU's next noise row (Imu.sample: rows.pop() if rows else self._noise.next()), a new reference. */
-static PyObject *noise_row(PyObject *imu)
+/* A sensor's next row of k noise values into e (sim.sensors._Normals.next: the row left - 1 of its flat
+ * block of doubles, left counted down; an empty block is drawn again by next() itself). */
+static int noise_row(PyObject *sensor, Py_ssize_t k, double *e)
 {
-    PyObject *noise = PyObject_GetAttr(imu, name[N_NOISE]);
-    if (noise == NULL) return NULL;
-    PyObject *row = NULL, *rows = PyObject_GetAttr(noise, name[N_ROWS]);
-    if (rows == NULL) goto done;
-    if (!PyList_CheckExact(rows)) {
-        PyErr_Format(PyExc_TypeError, "the IMU's noise rows must be a list, not %.100s", Py_TYPE(rows)->tp_name);
-    } else if (PyList_GET_SIZE(rows) > 0) {
-        const Py_ssize_t last = PyList_GET_SIZE(rows) - 1;
-        row = Py_NewRef(PyList_GET_ITEM(rows, last));
-        if (PyList_SetSlice(rows, last, last + 1, NULL) < 0) Py_CLEAR(row);
-    } else {
-        row = PyObject_CallMethodNoArgs(noise, name[N_NEXT]);
+    PyObject *noise = PyObject_GetAttr(sensor, name[N_NOISE]);
+    if (noise == NULL) return -1;
+    int rc = -1;
+    PyObject *left_obj = NULL, *block = NULL, *row = NULL;
+    if ((left_obj = PyObject_GetAttr(noise, name[N_LEFT])) == NULL) goto done;
+    const long left = PyLong_AsLong(left_obj);
+    if (left == -1 && PyErr_Occurred()) goto done;
+    if (left <= 0) {   /* a new block: next() draws it and hands out its first row */
+        if ((row = PyObject_CallMethodNoArgs(noise, name[N_NEXT])) == NULL) goto done;
+        rc = read_n(row, k, "noise row", e);
+        goto done;
     }
+    if ((block = PyObject_GetAttr(noise, name[N_BLOCK])) == NULL) goto done;
+    Py_buffer view;
+    if (PyObject_GetBuffer(block, &view, PyBUF_FORMAT) < 0) goto done;
+    const int doubles = view.itemsize == sizeof(double) && view.format != NULL && strcmp(view.format, "d") == 0;
+    if (!doubles || view.len < (Py_ssize_t)(left * k * sizeof(double))) {
+        PyBuffer_Release(&view);
+        PyErr_Format(PyExc_ValueError, "a sensor's noise block must hold its `left` rows of %zd doubles", k);
+        goto done;
+    }
+    memcpy(e, (const double *)view.buf + (left - 1) * k, k * sizeof(double));
+    PyBuffer_Release(&view);
+    PyObject *now = PyLong_FromLong(left - 1);
+    if (now == NULL) goto done;
+    rc = PyObject_SetAttr(noise, name[N_LEFT], now);
+    Py_DECREF(now);
 done:
-    Py_XDECREF(rows);
+    Py_XDECREF(row);
+    Py_XDECREF(block);
+    Py_XDECREF(left_obj);
     Py_DECREF(noise);
-    return row;
+    return rc;
 }
 
 /* Imu.sample(quad, t) on the kernel's state, as an ImuSample of cls (a new reference). */
@@ -204,12 +227,10 @@ static PyObject *imu_sample(PyObject *kernel, PyObject *imu, PyObject *t, PyObje
     if (noise_free < 0) return NULL;
     if (!noise_free) {
         double gb[3], ab[3], sg, sa, e[6];
-        PyObject *config = NULL, *row = NULL;
-        int rc = attr_n(imu, N_GYRO_BIAS, 3, gb) < 0 || attr_n(imu, N_ACCEL_BIAS, 3, ab) < 0
-                 || (row = noise_row(imu)) == NULL || read_n(row, 6, "noise row", e) < 0
+        PyObject *config = NULL;
+        int rc = attr_n(imu, N_GYRO_BIAS, 3, gb) < 0 || attr_n(imu, N_ACCEL_BIAS, 3, ab) < 0 || noise_row(imu, 6, e) < 0
                  || (config = PyObject_GetAttr(imu, name[N_CONFIG])) == NULL
                  || attr_double(config, N_GYRO_NOISE_STD, &sg) < 0 || attr_double(config, N_ACCEL_NOISE_STD, &sa) < 0;
-        Py_XDECREF(row);
         Py_XDECREF(config);
         if (rc) return NULL;
         for (int i = 0; i < 3; i++) {
@@ -218,6 +239,145 @@ static PyObject *imu_sample(PyObject *kernel, PyObject *imu, PyObject *t, PyObje
         }
     }
     PyObject *items[3] = {Py_NewRef(t), float_tuple(g, 3), float_tuple(a, 3)};
+    return make_record(cls, items, 3);
+}
+
+/* sim.sensors' ISA constants (set by constants(); until then every tick with a barometer sample is refused). */
+static struct {
+    int set;
+    double p0, t0, lapse, tropopause, exponent, p11, h_strat;
+} ISA;
+
+/* True when a sensor is noise-free (its noise_free attribute), 0/1, or -1 with an exception. */
+static int noise_free_of(PyObject *sensor)
+{
+    PyObject *nf = PyObject_GetAttr(sensor, name[N_NOISE_FREE]);
+    if (nf == NULL) return -1;
+    const int rc = PyObject_IsTrue(nf);
+    Py_DECREF(nf);
+    return rc;
+}
+
+/* Barometer.sample(quad, t) with isa_pressure, isa_temperature and isa_altitude, line by line, as a
+ * BaroSample of cls. *refused = 1 (NULL returned, nothing drawn) for an altitude whose ISA pressure Python's
+ * float arithmetic would not give as a finite number without an error (the caller then takes the tick). */
+static PyObject *baro_sample(PyObject *kernel, PyObject *baro, PyObject *t, PyObject *cls, int *refused)
+{
+    double home_alt;
+    *refused = 0;
+    if (attr_double(baro, N_HOME_ALT, &home_alt) < 0) return NULL;
+    const double alt = home_alt + kernel_api->state(kernel)[2];
+    double pressure;
+    if (alt < ISA.tropopause) {
+        const double base = 1.0 - ISA.lapse * alt / ISA.t0;
+        if (!(base > 0.0) || !isfinite(base)) {   /* float_pow's special cases: Python's */
+            *refused = 1;
+            return NULL;
+        }
+        pressure = ISA.p0 * pow(base, ISA.exponent);
+    } else {
+        pressure = ISA.p11 * exp(-(alt - ISA.tropopause) / ISA.h_strat);
+    }
+    if (!isfinite(pressure)) {   /* an OverflowError or a NaN the Python would carry: Python's */
+        *refused = 1;
+        return NULL;
+    }
+    double temperature = ISA.t0 - ISA.lapse * (ISA.tropopause < alt ? ISA.tropopause : alt);   /* min(alt, 11 km) */
+    const int noise_free = noise_free_of(baro);
+    if (noise_free < 0) return NULL;
+    if (!noise_free) {
+        double bias, std_p, std_t, e[2];
+        PyObject *config = PyObject_GetAttr(baro, name[N_CONFIG]);
+        if (config == NULL) return NULL;
+        const int rc = attr_double(config, N_PRESSURE_BIAS, &bias) < 0
+                       || attr_double(config, N_PRESSURE_NOISE_STD, &std_p) < 0
+                       || attr_double(config, N_TEMPERATURE_NOISE_STD, &std_t) < 0 || noise_row(baro, 2, e) < 0;
+        Py_DECREF(config);
+        if (rc) return NULL;
+        pressure += bias + std_p * e[0];
+        temperature += std_t * e[1];
+    }
+    double altitude;
+    if (!(pressure > 0.0)) {
+        PyObject *p = PyFloat_FromDouble(pressure);
+        if (p != NULL) PyErr_Format(PyExc_ValueError, "pressure must be > 0 Pa, got %R", p);
+        Py_XDECREF(p);
+        return NULL;
+    }
+    if (pressure > ISA.p11) {
+        const double ratio = pow(pressure / ISA.p0, 1.0 / ISA.exponent);
+        altitude = ISA.t0 * (1.0 - ratio) / ISA.lapse;
+    } else {
+        altitude = ISA.tropopause - ISA.h_strat * log(pressure / ISA.p11);
+    }
+    PyObject *items[4] = {Py_NewRef(t), PyFloat_FromDouble(pressure), PyFloat_FromDouble(temperature),
+                          PyFloat_FromDouble(altitude)};
+    return make_record(cls, items, 4);
+}
+
+/* Python's float a % b (CPython float_rem). */
+static double python_mod(double a, double b)
+{
+    double mod = fmod(a, b);
+    if (mod) {
+        if ((b < 0) != (mod < 0)) mod += b;
+    } else {
+        mod = copysign(0.0, b);
+    }
+    return mod;
+}
+
+/* Python's math.atan2 (CPython m_atan2): C99's atan2 except for its NaN and infinity conventions. */
+static double py_atan2(double y, double x)
+{
+    if (isnan(x) || isnan(y)) return Py_NAN;
+    if (isinf(y)) {
+        if (isinf(x)) {
+            if (copysign(1., x) == 1.) return copysign(0.25 * Py_MATH_PI, y);
+            return copysign(0.75 * Py_MATH_PI, y);
+        }
+        return copysign(0.5 * Py_MATH_PI, y);
+    }
+    if (isinf(x) || y == 0.) {
+        if (copysign(1., x) == 1.) return copysign(0., y);
+        return copysign(Py_MATH_PI, y);
+    }
+    return atan2(y, x);
+}
+
+/* Magnetometer.sample(quad, t) with sim.rotation's rotation_matrix and euler_from_quat, line by line, as a
+ * MagSample of cls. */
+static PyObject *mag_sample(PyObject *kernel, PyObject *mag, PyObject *t, PyObject *cls)
+{
+    const double *s = kernel_api->state(kernel);
+    const double w = s[6], x = s[7], y = s[8], z = s[9];
+    const double R[3][3] = {
+        {1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)},
+        {2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)},
+        {2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)},
+    };
+    double b[3], field_angle;
+    PyObject *config = PyObject_GetAttr(mag, name[N_CONFIG]);
+    if (config == NULL) return NULL;
+    int rc = attr_n(config, N_EARTH_FIELD, 3, b) < 0 || attr_double(mag, N_FIELD_ANGLE, &field_angle) < 0;
+    double m[3] = {R[0][0] * b[0] + R[1][0] * b[1] + R[2][0] * b[2], R[0][1] * b[0] + R[1][1] * b[1] + R[2][1] * b[2],
+                   R[0][2] * b[0] + R[1][2] * b[1] + R[2][2] * b[2]};
+    const int noise_free = rc ? 1 : noise_free_of(mag);
+    if (!rc && noise_free < 0) rc = 1;
+    if (!rc && !noise_free) {
+        double std, h[3], e[3];
+        rc = attr_double(config, N_NOISE_STD, &std) < 0 || attr_n(config, N_BIAS_GAUSS, 3, h) < 0
+             || noise_row(mag, 3, e) < 0;
+        for (int i = 0; i < 3 && !rc; i++) m[i] += h[i] + std * e[i];
+    }
+    Py_DECREF(config);
+    if (rc) return NULL;
+    const double wx = R[0][0] * m[0] + R[0][1] * m[1] + R[0][2] * m[2];
+    const double wy = R[1][0] * m[0] + R[1][1] * m[1] + R[1][2] * m[2];
+    const double yaw_q = py_atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z));   /* euler_from_quat(q)[2] */
+    const double yaw = yaw_q + field_angle - py_atan2(wy, wx);
+    PyObject *items[3] = {Py_NewRef(t), float_tuple(m, 3), PyFloat_FromDouble(python_mod(0.5 * Py_MATH_PI - yaw,
+                                                                                          2.0 * Py_MATH_PI))};
     return make_record(cls, items, 3);
 }
 
@@ -233,15 +393,17 @@ static PyObject *law_commands(PyObject *law, PyObject *estimate, PyObject *targe
     return float_tuple(w, 4);
 }
 
+enum { C_READINGS, C_IMU, C_BARO, C_MAG, C_ESTIMATE, C_COUNT };
+
 static PyObject *py_imu_tick(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
 {
     if (nargs != 11) {
-        PyErr_Format(PyExc_TypeError, "imu_tick() takes 11 arguments (kernel, imu, tick, t, readings_class, "
-                     "sample_class, est, dt, estimate_class, law, target), %zd given", nargs);
+        PyErr_Format(PyExc_TypeError, "imu_tick() takes 11 arguments (kernel, imu, baro, mag, tick, t, est, dt, "
+                     "law, target, classes), %zd given", nargs);
         return NULL;
     }
-    PyObject *kernel = args[0], *imu = args[1], *tick = args[2], *t = args[3], *readings_cls = args[4],
-             *sample_cls = args[5], *est = args[6], *estimate_cls = args[8], *law = args[9], *target = args[10];
+    PyObject *kernel = args[0], *imu = args[1], *baro = args[2], *mag = args[3], *tick = args[4], *t = args[5],
+             *est = args[6], *law = args[8], *target = args[9], *classes = args[10];
     double dt;
     if (!PyObject_TypeCheck(kernel, kernel_api->type)) {
         PyErr_Format(PyExc_TypeError, "kernel must be a sim._kernel.Kernel, not %.100s", Py_TYPE(kernel)->tp_name);
@@ -252,16 +414,34 @@ static PyObject *py_imu_tick(PyObject *module, PyObject *const *args, Py_ssize_t
                      Py_TYPE(law)->tp_name);
         return NULL;
     }
+    if (!PyTuple_Check(classes) || PyTuple_GET_SIZE(classes) != C_COUNT) {
+        PyErr_SetString(PyExc_TypeError, "classes must be a tuple (SensorReadings, ImuSample, BaroSample, "
+                        "MagSample, NavEstimate)");
+        return NULL;
+    }
+    if (baro != Py_None && !ISA.set) Py_RETURN_NONE;
     if (to_double(args[7], "dt", &dt) < 0) return NULL;
-    PyObject *sample = imu_sample(kernel, imu, t, sample_cls);
-    if (sample == NULL) return NULL;
-    PyObject *readings_items[6] = {Py_NewRef(tick), Py_NewRef(t), Py_NewRef(sample), Py_NewRef(Py_None),
-                                   Py_NewRef(Py_None), Py_NewRef(Py_None)};
-    PyObject *readings = make_record(readings_cls, readings_items, 6);
-    PyObject *estimate = NULL, *commands = NULL, *result = NULL;
-    if (readings == NULL) goto done;
-    estimate = estimator_api->update(est, PyTuple_GET_ITEM(sample, 1), PyTuple_GET_ITEM(sample, 2), Py_None,
-                                     Py_None, Py_None, dt, estimate_cls);
+    PyObject *sample = NULL, *baro_s = Py_NewRef(Py_None), *mag_s = Py_NewRef(Py_None), *readings = NULL,
+             *estimate = NULL, *commands = NULL, *result = NULL;
+    int refused = 0;
+    if (baro != Py_None) {   /* first: a refused barometer sample leaves everything as it was */
+        Py_DECREF(baro_s);
+        if ((baro_s = baro_sample(kernel, baro, t, PyTuple_GET_ITEM(classes, C_BARO), &refused)) == NULL) {
+            if (refused) result = Py_NewRef(Py_None);
+            goto done;
+        }
+    }
+    /* the order of SensorSuite.sample: imu, baro, gps, mag (each draws from its own stream) */
+    if ((sample = imu_sample(kernel, imu, t, PyTuple_GET_ITEM(classes, C_IMU))) == NULL) goto done;
+    if (mag != Py_None) {
+        Py_DECREF(mag_s);
+        if ((mag_s = mag_sample(kernel, mag, t, PyTuple_GET_ITEM(classes, C_MAG))) == NULL) goto done;
+    }
+    PyObject *readings_items[6] = {Py_NewRef(tick), Py_NewRef(t), Py_NewRef(sample), Py_NewRef(baro_s),
+                                   Py_NewRef(Py_None), Py_NewRef(mag_s)};
+    if ((readings = make_record(PyTuple_GET_ITEM(classes, C_READINGS), readings_items, 6)) == NULL) goto done;
+    estimate = estimator_api->update(est, PyTuple_GET_ITEM(sample, 1), PyTuple_GET_ITEM(sample, 2), baro_s,
+                                     Py_None, mag_s, dt, PyTuple_GET_ITEM(classes, C_ESTIMATE));
     if (estimate == NULL) goto done;
     if (estimate == Py_None || law == Py_None) {
         commands = Py_NewRef(Py_None);
@@ -270,19 +450,47 @@ static PyObject *py_imu_tick(PyObject *module, PyObject *const *args, Py_ssize_t
     }
     result = PyTuple_Pack(3, readings, estimate, commands);
 done:
-    Py_DECREF(sample);
+    Py_XDECREF(sample);
+    Py_XDECREF(baro_s);
+    Py_XDECREF(mag_s);
     Py_XDECREF(readings);
     Py_XDECREF(estimate);
     Py_XDECREF(commands);
     return result;
 }
 
+static PyObject *py_constants(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+{
+    double v[7];
+    if (nargs != 7) {
+        PyErr_Format(PyExc_TypeError, "constants() takes 7 arguments (p0, t0, lapse, tropopause, exponent, p11, "
+                     "h_strat), %zd given", nargs);
+        return NULL;
+    }
+    for (int i = 0; i < 7; i++) {
+        if (to_double(args[i], "ISA constant", &v[i]) < 0) return NULL;
+    }
+    ISA.p0 = v[0];
+    ISA.t0 = v[1];
+    ISA.lapse = v[2];
+    ISA.tropopause = v[3];
+    ISA.exponent = v[4];
+    ISA.p11 = v[5];
+    ISA.h_strat = v[6];
+    ISA.set = 1;
+    Py_RETURN_NONE;
+}
+
 static PyMethodDef module_methods[] = {
     {"imu_tick", (PyCFunction)(void (*)(void))py_imu_tick, METH_FASTCALL,
-     "imu_tick(kernel, imu, tick, t, readings_class, sample_class, est, dt, estimate_class, law, target)\n"
-     "-> (readings, estimate or None, rotor commands or None)\n\n"
-     "An IMU-only controller tick's sensor sample, estimator update and compiled attitude law in one call\n"
-     "(see the module source's header and vfc.sitl.simulation)."},
+     "imu_tick(kernel, imu, baro, mag, tick, t, est, dt, law, target, classes)\n"
+     "-> (readings, estimate or None, rotor commands or None), or None\n\n"
+     "A controller tick's sensor samples (the IMU, and the barometer and magnetometer unless None; no GPS),\n"
+     "estimator update and compiled attitude law in one call (see the module source's header and\n"
+     "vfc.sitl.simulation). None: a barometer sample it leaves to the Python, nothing done."},
+    {"constants", (PyCFunction)(void (*)(void))py_constants, METH_FASTCALL,
+     "constants(p0, t0, lapse, tropopause, exponent, p11, h_strat) -> None\n\n"
+     "sim.sensors' ISA constants, for the barometer sample (until given, imu_tick refuses a barometer)."},
     {NULL, NULL, 0, NULL},
 };
 

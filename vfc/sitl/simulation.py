@@ -8,10 +8,10 @@ the physics integrates it at the physics rate (zero-order hold; the substeps run
 Observers (the MAVLink bridge, the log recorder) are called after each tick. Same configuration and seed
 give the same flight, bit for bit.
 
-Most ticks (7 of 8 at the default rates) are IMU-only: no other sensor and no task but the attitude loop is
-due. With the compiled extensions built, such a tick takes one C call (``vfc.sitl._tick``: the IMU sample,
-the estimator's update and the compiled attitude law) instead of the Python around them, and gives the
-same numbers (``use_fused_tick`` False: every tick runs the Python path, the reference).
+With the compiled extensions built, a tick without a GPS sample (39 of 40 at the default rates) takes its
+sensor samples and the estimator's update in one C call (``vfc.sitl._tick``), and when the attitude loop is
+its only task (7 of 8) the compiled attitude law in the same call, instead of the Python around them; the
+numbers are the same (``use_fused_tick`` False: every tick runs the Python path, the reference).
 """
 
 from __future__ import annotations
@@ -28,6 +28,7 @@ from sim.airframes import STANDARD_GRAVITY
 from sim.battery import Battery, BatteryConfig, HoverEndurance
 from sim.battery import hover_endurance as hover_endurance_of
 from sim.geodesy import Home
+from sim import sensors as _sensors
 from sim.sensors import BaroSample, GpsFix, GpsSample, ImuSample, MagSample, SensorConfig, SensorReadings, SensorSuite
 from vfc import param_specs
 from vfc.control.model import VehicleModel
@@ -44,7 +45,10 @@ try:  # the fused IMU-only tick is optional (built by setup.py when a C compiler
     from vfc.sitl import _tick as _ctick
 except ImportError:  # pragma: no cover - exercised on machines without a compiler
     _ctick = None
-
+if _ctick is not None:   # the barometer's ISA, from the module that defines it
+    _ctick.constants(_sensors.ISA_SEA_LEVEL_PRESSURE, _sensors.ISA_SEA_LEVEL_TEMPERATURE, _sensors.ISA_LAPSE_RATE,
+                     _sensors.ISA_TROPOPAUSE, _sensors._ISA_EXP, _sensors._ISA_P11, _sensors._ISA_H_STRAT)
+_FUSED_CLASSES = (SensorReadings, ImuSample, BaroSample, MagSample, NavEstimate)
 _FUSED_PLAN_MAX = 100_000   # controller ticks: a longer pattern of due sensors and tasks is not tabulated
 
 
@@ -243,40 +247,53 @@ class Simulation:
         quad.step(fc.rotor_commands, self.ctrl_dt)
 
     def _fused_step(self, tick: int) -> bool:
-        """``_python_step`` for an IMU-only tick, its sensor, estimator and attitude-law part in one C call
-        (``vfc.sitl._tick``); False, having done nothing, for a tick that is not one or that it cannot take."""
+        """``_python_step`` for a tick without a GPS sample, its sensor samples and estimator update (and, when
+        the attitude loop is the only task, the compiled attitude law) in one C call (``vfc.sitl._tick``);
+        False, having done nothing, for a tick it does not take."""
         plan = self._fused_plan
         if plan is None or plan[0] != (self.scheduler.version, self.sensors.config):
             plan = self._fused_plan = self._make_fused_plan()
-        flags = plan[1]
+        entries = plan[1]
         fc, sensors, estimator, quad = self.fc, self.sensors, self.estimator, self.quad
-        if (not flags or not flags[(tick // self.ctrl_ticks) % len(flags)] or not sensors.imu.enabled
-                or fc.cfg.use_truth or fc.armed != self._was_armed or not estimator.use_fastpath
-                or quad.backend != "c"):
+        entry = entries[(tick // self.ctrl_ticks) % len(entries)] if entries else None
+        if (entry is None or not sensors.imu.enabled or fc.cfg.use_truth or fc.armed != self._was_armed
+                or not estimator.use_fastpath or quad.backend != "c"):
             return False
+        attitude_only, baro_due, mag_due = entry
+        baro = sensors.baro if baro_due and sensors.baro.enabled else None
+        mag = sensors.mag if mag_due and sensors.mag.enabled else None
+        law = fc.compiled_attitude_law() if attitude_only else None
         t = tick / self.base_rate
         dt = self.ctrl_dt
-        readings, est, commands = _ctick.imu_tick(quad.kernel, sensors.imu, tick, t, SensorReadings, ImuSample,
-                                                  estimator, dt, NavEstimate, fc.compiled_attitude_law(), fc.target)
+        done = _ctick.imu_tick(quad.kernel, sensors.imu, baro, mag, tick, t, estimator, dt, law, fc.target,
+                               _FUSED_CLASSES)
+        if done is None:   # a barometer sample the C leaves to the Python
+            return False
+        readings, est, commands = done
         self.readings = readings
         self.last_imu = readings.imu
+        if baro is not None:
+            self.last_baro = readings.baro
+        if mag is not None:
+            self.last_mag = readings.mag
         if est is None:   # a tick the Python estimator takes
             est = estimator.update(readings, dt)
         self.estimate = est
         if not sensors.gps.enabled:
             fc.gps_fix = False
-        if commands is None:   # no compiled law this tick (or it saturates): the attitude loop in Python
+        if commands is None:   # the tasks in Python (the attitude loop's compiled law saturates, or others due)
             self.scheduler.run(tick)
-        else:                  # what attitude_update does on its compiled branch
+        else:                  # the attitude loop alone: what attitude_update does on its compiled branch
             fc.time = t
             fc.est = est
             fc.rotor_commands = commands
         quad.step(fc.rotor_commands, dt)
         return True
 
-    def _make_fused_plan(self) -> tuple[object, list[bool]]:
-        """Which controller ticks of the repeating pattern are IMU-only: the IMU due and no other sensor, the
-        attitude loop the only task (empty: none, or a pattern too long to tabulate)."""
+    def _make_fused_plan(self) -> tuple[object, list[tuple[bool, bool, bool] | None]]:
+        """For each controller tick of the repeating pattern of due sensors and tasks, what ``_fused_step``
+        does: None (the tick is Python's: the IMU not due, or the GPS), else (attitude loop the only task,
+        barometer due, magnetometer due). Empty: a pattern too long to tabulate."""
         key = (self.scheduler.version, self.sensors.config)
         c = self.ctrl_ticks
         divisors = self.sensors.divisors(self.base_rate)
@@ -287,14 +304,15 @@ class Simulation:
         if length > _FUSED_PLAN_MAX:
             return key, []
         di, db, dg, dm = divisors
-        only_attitude = (self._attitude_fn,)
-        flags = []
+        entries: list[tuple[bool, bool, bool] | None] = []
         for k in range(length):
             tick = k * c
             due = self.scheduler.due(tick)
-            flags.append(len(due) == 1 and due[0] is only_attitude[0] and tick % di == 0
-                         and tick % db != 0 and tick % dg != 0 and tick % dm != 0)
-        return key, flags
+            if tick % di or not tick % dg:
+                entries.append(None)
+            else:
+                entries.append((len(due) == 1 and due[0] is self._attitude_fn, not tick % db, not tick % dm))
+        return key, entries
 
     def run(self, seconds: float, until: Callable[[Simulation], bool] | None = None) -> bool:
         """Step for ``seconds`` of simulated time, or until ``until(sim)`` is true (then return True)."""
