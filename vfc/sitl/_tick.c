@@ -28,6 +28,7 @@
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
 #include <math.h>
+#include <errno.h>
 #include <string.h>
 
 #include "_estimator_api.h"
@@ -242,7 +243,7 @@ static PyObject *imu_sample(PyObject *kernel, PyObject *imu, PyObject *t, PyObje
     return make_record(cls, items, 3);
 }
 
-/* sim.sensors' ISA constants (set by constants(); until then every tick with a barometer sample is refused). */
+/* sim.sensors' ISA constants (set by constants(); until then a barometer sample is a RuntimeError). */
 static struct {
     int set;
     double p0, t0, lapse, tropopause, exponent, p11, h_strat;
@@ -259,28 +260,24 @@ static int noise_free_of(PyObject *sensor)
 }
 
 /* Barometer.sample(quad, t) with isa_pressure, isa_temperature and isa_altitude, line by line, as a
- * BaroSample of cls. *refused = 1 (NULL returned, nothing drawn) for an altitude whose ISA pressure Python's
- * float arithmetic would not give as a finite number without an error (the caller then takes the tick). */
-static PyObject *baro_sample(PyObject *kernel, PyObject *baro, PyObject *t, PyObject *cls, int *refused)
+ * BaroSample of cls; the errors Python's float arithmetic raises on the way (an overflowing power, a
+ * pressure not above 0) are raised alike. */
+static PyObject *baro_sample(PyObject *kernel, PyObject *baro, PyObject *t, PyObject *cls)
 {
     double home_alt;
-    *refused = 0;
     if (attr_double(baro, N_HOME_ALT, &home_alt) < 0) return NULL;
     const double alt = home_alt + kernel_api->state(kernel)[2];
     double pressure;
-    if (alt < ISA.tropopause) {
+    if (alt < ISA.tropopause) {   /* the base is above 0.75 here (or +inf): float ** takes libm's pow */
         const double base = 1.0 - ISA.lapse * alt / ISA.t0;
-        if (!(base > 0.0) || !isfinite(base)) {   /* float_pow's special cases: Python's */
-            *refused = 1;
-            return NULL;
+        const double power = pow(base, ISA.exponent);
+        if (isinf(power) && isfinite(base)) {   /* float_pow's overflow */
+            errno = ERANGE;
+            return PyErr_SetFromErrno(PyExc_OverflowError);
         }
-        pressure = ISA.p0 * pow(base, ISA.exponent);
+        pressure = ISA.p0 * power;
     } else {
         pressure = ISA.p11 * exp(-(alt - ISA.tropopause) / ISA.h_strat);
-    }
-    if (!isfinite(pressure)) {   /* an OverflowError or a NaN the Python would carry: Python's */
-        *refused = 1;
-        return NULL;
     }
     double temperature = ISA.t0 - ISA.lapse * (ISA.tropopause < alt ? ISA.tropopause : alt);   /* min(alt, 11 km) */
     const int noise_free = noise_free_of(baro);
@@ -397,13 +394,13 @@ enum { C_READINGS, C_IMU, C_BARO, C_MAG, C_ESTIMATE, C_COUNT };
 
 static PyObject *py_imu_tick(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
 {
-    if (nargs != 11) {
-        PyErr_Format(PyExc_TypeError, "imu_tick() takes 11 arguments (kernel, imu, baro, mag, tick, t, est, dt, "
-                     "law, target, classes), %zd given", nargs);
+    if (nargs != 12) {
+        PyErr_Format(PyExc_TypeError, "imu_tick() takes 12 arguments (kernel, imu, baro, gps_sample, mag, tick, t, "
+                     "est, dt, law, target, classes), %zd given", nargs);
         return NULL;
     }
-    PyObject *kernel = args[0], *imu = args[1], *baro = args[2], *mag = args[3], *tick = args[4], *t = args[5],
-             *est = args[6], *law = args[8], *target = args[9], *classes = args[10];
+    PyObject *kernel = args[0], *imu = args[1], *baro = args[2], *gps_s = args[3], *mag = args[4], *tick = args[5],
+             *t = args[6], *est = args[7], *law = args[9], *target = args[10], *classes = args[11];
     double dt;
     if (!PyObject_TypeCheck(kernel, kernel_api->type)) {
         PyErr_Format(PyExc_TypeError, "kernel must be a sim._kernel.Kernel, not %.100s", Py_TYPE(kernel)->tp_name);
@@ -419,29 +416,28 @@ static PyObject *py_imu_tick(PyObject *module, PyObject *const *args, Py_ssize_t
                         "MagSample, NavEstimate)");
         return NULL;
     }
-    if (baro != Py_None && !ISA.set) Py_RETURN_NONE;
-    if (to_double(args[7], "dt", &dt) < 0) return NULL;
+    if (baro != Py_None && !ISA.set) {
+        PyErr_SetString(PyExc_RuntimeError, "imu_tick() with a barometer needs constants() first");
+        return NULL;
+    }
+    if (to_double(args[8], "dt", &dt) < 0) return NULL;
     PyObject *sample = NULL, *baro_s = Py_NewRef(Py_None), *mag_s = Py_NewRef(Py_None), *readings = NULL,
              *estimate = NULL, *commands = NULL, *result = NULL;
-    int refused = 0;
-    if (baro != Py_None) {   /* first: a refused barometer sample leaves everything as it was */
-        Py_DECREF(baro_s);
-        if ((baro_s = baro_sample(kernel, baro, t, PyTuple_GET_ITEM(classes, C_BARO), &refused)) == NULL) {
-            if (refused) result = Py_NewRef(Py_None);
-            goto done;
-        }
-    }
-    /* the order of SensorSuite.sample: imu, baro, gps, mag (each draws from its own stream) */
+    /* SensorSuite.sample's order: imu, baro, (gps: given), mag; each draws from its own stream */
     if ((sample = imu_sample(kernel, imu, t, PyTuple_GET_ITEM(classes, C_IMU))) == NULL) goto done;
+    if (baro != Py_None) {
+        Py_SETREF(baro_s, baro_sample(kernel, baro, t, PyTuple_GET_ITEM(classes, C_BARO)));
+        if (baro_s == NULL) goto done;
+    }
     if (mag != Py_None) {
-        Py_DECREF(mag_s);
-        if ((mag_s = mag_sample(kernel, mag, t, PyTuple_GET_ITEM(classes, C_MAG))) == NULL) goto done;
+        Py_SETREF(mag_s, mag_sample(kernel, mag, t, PyTuple_GET_ITEM(classes, C_MAG)));
+        if (mag_s == NULL) goto done;
     }
     PyObject *readings_items[6] = {Py_NewRef(tick), Py_NewRef(t), Py_NewRef(sample), Py_NewRef(baro_s),
-                                   Py_NewRef(Py_None), Py_NewRef(mag_s)};
+                                   Py_NewRef(gps_s), Py_NewRef(mag_s)};
     if ((readings = make_record(PyTuple_GET_ITEM(classes, C_READINGS), readings_items, 6)) == NULL) goto done;
     estimate = estimator_api->update(est, PyTuple_GET_ITEM(sample, 1), PyTuple_GET_ITEM(sample, 2), baro_s,
-                                     Py_None, mag_s, dt, PyTuple_GET_ITEM(classes, C_ESTIMATE));
+                                     gps_s, mag_s, dt, PyTuple_GET_ITEM(classes, C_ESTIMATE));
     if (estimate == NULL) goto done;
     if (estimate == Py_None || law == Py_None) {
         commands = Py_NewRef(Py_None);
@@ -483,11 +479,11 @@ static PyObject *py_constants(PyObject *module, PyObject *const *args, Py_ssize_
 
 static PyMethodDef module_methods[] = {
     {"imu_tick", (PyCFunction)(void (*)(void))py_imu_tick, METH_FASTCALL,
-     "imu_tick(kernel, imu, baro, mag, tick, t, est, dt, law, target, classes)\n"
-     "-> (readings, estimate or None, rotor commands or None), or None\n\n"
-     "A controller tick's sensor samples (the IMU, and the barometer and magnetometer unless None; no GPS),\n"
-     "estimator update and compiled attitude law in one call (see the module source's header and\n"
-     "vfc.sitl.simulation). None: a barometer sample it leaves to the Python, nothing done."},
+     "imu_tick(kernel, imu, baro, gps_sample, mag, tick, t, est, dt, law, target, classes)\n"
+     "-> (readings, estimate or None, rotor commands or None)\n\n"
+     "A controller tick's sensor samples (the IMU, and the barometer and magnetometer unless None, with the\n"
+     "GPS sample given or None), estimator update and compiled attitude law in one call (see the module\n"
+     "source's header and vfc.sitl.simulation)."},
     {"constants", (PyCFunction)(void (*)(void))py_constants, METH_FASTCALL,
      "constants(p0, t0, lapse, tropopause, exponent, p11, h_strat) -> None\n\n"
      "sim.sensors' ISA constants, for the barometer sample (until given, imu_tick refuses a barometer)."},

@@ -8,10 +8,11 @@ the physics integrates it at the physics rate (zero-order hold; the substeps run
 Observers (the MAVLink bridge, the log recorder) are called after each tick. Same configuration and seed
 give the same flight, bit for bit.
 
-With the compiled extensions built, a tick without a GPS sample (39 of 40 at the default rates) takes its
-sensor samples and the estimator's update in one C call (``vfc.sitl._tick``), and when the attitude loop is
-its only task (7 of 8) the compiled attitude law in the same call, instead of the Python around them; the
-numbers are the same (``use_fused_tick`` False: every tick runs the Python path, the reference).
+With the compiled extensions built, a tick with an IMU sample (every tick at the default rates) takes its
+sensor samples but the GPS's and the estimator's update in one C call (``vfc.sitl._tick``), and when the
+attitude loop is its only task (7 of 8) the compiled attitude law in the same call, instead of the Python
+around them; the numbers are the same (``use_fused_tick`` False: every tick runs the Python path, the
+reference).
 """
 
 from __future__ import annotations
@@ -247,9 +248,9 @@ class Simulation:
         quad.step(fc.rotor_commands, self.ctrl_dt)
 
     def _fused_step(self, tick: int) -> bool:
-        """``_python_step`` for a tick without a GPS sample, its sensor samples and estimator update (and, when
-        the attitude loop is the only task, the compiled attitude law) in one C call (``vfc.sitl._tick``);
-        False, having done nothing, for a tick it does not take."""
+        """``_python_step`` for a tick with an IMU sample: its sensor samples but the GPS's and the estimator's
+        update (and, when the attitude loop is the only task, the compiled attitude law) in one C call
+        (``vfc.sitl._tick``); False, having done nothing, for a tick it does not take."""
         plan = self._fused_plan
         if plan is None or plan[0] != (self.scheduler.version, self.sensors.config):
             plan = self._fused_plan = self._make_fused_plan()
@@ -259,17 +260,15 @@ class Simulation:
         if (entry is None or not sensors.imu.enabled or fc.cfg.use_truth or fc.armed != self._was_armed
                 or not estimator.use_fastpath or quad.backend != "c"):
             return False
-        attitude_only, baro_due, mag_due = entry
+        attitude_only, baro_due, gps_due, mag_due = entry
+        t = tick / self.base_rate
         baro = sensors.baro if baro_due and sensors.baro.enabled else None
         mag = sensors.mag if mag_due and sensors.mag.enabled else None
+        gps = sensors.gps.sample(quad, t) if gps_due else None   # the GPS in Python (None when disabled)
         law = fc.compiled_attitude_law() if attitude_only else None
-        t = tick / self.base_rate
         dt = self.ctrl_dt
-        done = _ctick.imu_tick(quad.kernel, sensors.imu, baro, mag, tick, t, estimator, dt, law, fc.target,
-                               _FUSED_CLASSES)
-        if done is None:   # a barometer sample the C leaves to the Python
-            return False
-        readings, est, commands = done
+        readings, est, commands = _ctick.imu_tick(quad.kernel, sensors.imu, baro, gps, mag, tick, t, estimator, dt,
+                                                  law, fc.target, _FUSED_CLASSES)
         self.readings = readings
         self.last_imu = readings.imu
         if baro is not None:
@@ -279,7 +278,10 @@ class Simulation:
         if est is None:   # a tick the Python estimator takes
             est = estimator.update(readings, dt)
         self.estimate = est
-        if not sensors.gps.enabled:
+        if gps is not None:
+            self.last_gps = gps
+            fc.gps_fix = gps.fix_type >= GpsFix.FIX_3D
+        elif not sensors.gps.enabled:
             fc.gps_fix = False
         if commands is None:   # the tasks in Python (the attitude loop's compiled law saturates, or others due)
             self.scheduler.run(tick)
@@ -290,10 +292,10 @@ class Simulation:
         quad.step(fc.rotor_commands, dt)
         return True
 
-    def _make_fused_plan(self) -> tuple[object, list[tuple[bool, bool, bool] | None]]:
+    def _make_fused_plan(self) -> tuple[object, list[tuple[bool, bool, bool, bool] | None]]:
         """For each controller tick of the repeating pattern of due sensors and tasks, what ``_fused_step``
-        does: None (the tick is Python's: the IMU not due, or the GPS), else (attitude loop the only task,
-        barometer due, magnetometer due). Empty: a pattern too long to tabulate."""
+        does: None (the tick is Python's: the IMU is not due), else (the attitude loop is the only task, the
+        barometer, the GPS, the magnetometer is due). Empty: a pattern too long to tabulate."""
         key = (self.scheduler.version, self.sensors.config)
         c = self.ctrl_ticks
         divisors = self.sensors.divisors(self.base_rate)
@@ -304,14 +306,12 @@ class Simulation:
         if length > _FUSED_PLAN_MAX:
             return key, []
         di, db, dg, dm = divisors
-        entries: list[tuple[bool, bool, bool] | None] = []
+        entries: list[tuple[bool, bool, bool, bool] | None] = []
         for k in range(length):
             tick = k * c
             due = self.scheduler.due(tick)
-            if tick % di or not tick % dg:
-                entries.append(None)
-            else:
-                entries.append((len(due) == 1 and due[0] is self._attitude_fn, not tick % db, not tick % dm))
+            attitude_only = len(due) == 1 and due[0] is self._attitude_fn
+            entries.append(None if tick % di else (attitude_only, not tick % db, not tick % dg, not tick % dm))
         return key, entries
 
     def run(self, seconds: float, until: Callable[[Simulation], bool] | None = None) -> bool:
