@@ -171,16 +171,20 @@ class Battery:
         efficiency is what the ESCs take at the terminals; the avionics add a constant current. The current
         follows from the Rint model (module doc) and is counted into the charge drawn.
         """
-        _check_finite("dt", dt, low=0.0)
-        _check_finite("torque_coefficient", torque_coefficient, low=0.0)
+        if not (0.0 <= dt < math.inf and 0.0 <= torque_coefficient < math.inf):   # the checks' fast test
+            _check_finite("dt", dt, low=0.0)
+            _check_finite("torque_coefficient", torque_coefficient, low=0.0)
         cube_sum = 0.0
         for w in rotor_speeds:
             cube_sum += abs(w) ** 3
         c = self.config
         power = torque_coefficient * cube_sum / c.efficiency
-        r = self.resistance
-        # The ESCs see the source Voc - I_avionics R behind R: solve V I = P for their current.
-        v_src = self.open_circuit_voltage - c.avionics_current * r
+        r = c.internal_resistance + self._extra_resistance   # self.resistance, inlined (once per 20 ms)
+        # The ESCs see the source Voc - I_avionics R behind R: solve V I = P for their current. Voc is
+        # self.open_circuit_voltage at self.state_of_charge, inlined.
+        drawn = (self._initial_drawn_mah + self._consumed_mah) / (c.capacity_mah * self._capacity_scale)
+        soc = min(max(1.0 - drawn, 0.0), 1.0)
+        v_src = c.cells * cell_voltage(c.cell_curve, soc) - c.avionics_current * r
         if power <= 0.0 or v_src <= 0.0:
             motor = 0.0
         elif r <= 0.0:

@@ -97,6 +97,7 @@ class Quadcopter:
         self._substeps: tuple[float, float, int, float] = (math.nan, math.nan, 1, 0.0)   # dt, rate, n, h
         self._s = self._kernel.get_state()
         self._aux = self._kernel.get_aux()
+        self._stale = False   # True: the kernel stepped since _s and _aux were read from it (_refresh reads them)
         if not self._aux[dyn.AUX_ON_GROUND]:
             self._refresh_aux_force()
 
@@ -130,9 +131,21 @@ class Quadcopter:
         c = rotor_speeds
         k = self._kernel
         k.step(c[0], c[1], c[2], c[3], substeps[2], substeps[3])
+        self._stale = True   # the state and aux tuples are made when next read (most ticks read none)
+        self._time += dt
+
+    def _aux_now(self) -> tuple[float, ...]:
+        """The aux outputs after the last step."""
+        if self._stale:
+            self._refresh()
+        return self._aux
+
+    def _refresh(self) -> None:
+        """Read the state and aux tuples from the kernel after a step."""
+        k = self._kernel
         self._s = k.get_state()
         self._aux = k.get_aux()
-        self._time += dt
+        self._stale = False
 
     def _push_wind(self) -> None:
         wx, wy, wz = self._wind.velocity()
@@ -182,46 +195,60 @@ class Quadcopter:
     @property
     def state(self) -> tuple[float, ...]:
         """The raw 17-element state (see ``sim.dynamics``)."""
+        if self._stale:
+            self._refresh()
         return self._s
 
     @property
     def position(self) -> tuple[float, float, float]:
         """Position, ENU [m]."""
+        if self._stale:
+            self._refresh()
         s = self._s
         return (s[0], s[1], s[2])
 
     @property
     def velocity(self) -> tuple[float, float, float]:
         """Velocity, ENU [m/s]."""
+        if self._stale:
+            self._refresh()
         s = self._s
         return (s[3], s[4], s[5])
 
     @property
     def quaternion(self) -> tuple[float, float, float, float]:
         """Attitude quaternion (w, x, y, z), body FLU -> world ENU."""
+        if self._stale:
+            self._refresh()
         s = self._s
         return (s[6], s[7], s[8], s[9])
 
     @property
     def euler(self) -> tuple[float, float, float]:
         """(roll, pitch, yaw) [rad], ZYX as the papers' R (Luukkonen eq. (3))."""
-        return euler_from_quat(self._s[6:10])
+        return euler_from_quat(self.state[6:10])
 
     @property
     def body_rates(self) -> tuple[float, float, float]:
         """Body rates (p, q, r), FLU [rad/s]."""
+        if self._stale:
+            self._refresh()
         s = self._s
         return (s[10], s[11], s[12])
 
     @property
     def rotor_speeds(self) -> tuple[float, float, float, float]:
         """Actual rotor speeds [rad/s], paper numbering."""
+        if self._stale:
+            self._refresh()
         s = self._s
         return (s[13], s[14], s[15], s[16])
 
     @property
     def specific_force(self) -> tuple[float, float, float]:
         """Non-gravitational acceleration in the body frame (what an ideal accelerometer reads) [m/s^2]."""
+        if self._stale:
+            self._refresh()
         a = self._aux
         return (a[0], a[1], a[2])
 
@@ -233,22 +260,22 @@ class Quadcopter:
     @property
     def on_ground(self) -> bool:
         """True while the vehicle rests on the ground."""
-        return self._aux[dyn.AUX_ON_GROUND] > 0.5
+        return self._aux_now()[dyn.AUX_ON_GROUND] > 0.5
 
     @property
     def crashed(self) -> bool:
         """True once a touchdown was harder than the environment's crash speed or tilt."""
-        return self._aux[dyn.AUX_CRASHED] > 0.5
+        return self._aux_now()[dyn.AUX_CRASHED] > 0.5
 
     @property
     def touchdown_speed(self) -> float:
         """Speed at the last touchdown [m/s] (0 before any)."""
-        return self._aux[dyn.AUX_TOUCHDOWN_SPEED]
+        return self._aux_now()[dyn.AUX_TOUCHDOWN_SPEED]
 
     @property
     def touchdowns(self) -> int:
         """Number of touchdowns so far."""
-        return int(self._aux[dyn.AUX_TOUCHDOWNS])
+        return int(self._aux_now()[dyn.AUX_TOUCHDOWNS])
 
     def total_thrust(self) -> float:
         """Sum of rotor thrusts at the actual rotor speeds [N] (Luukkonen eq. (7))."""

@@ -179,7 +179,8 @@ class Simulation:
         self._sim_param_version = -1
         self._was_armed = False
         self.use_fused_tick = True   # False: every tick runs the Python path (the reference)
-        self._fused_plan: tuple[object, list[bool]] | None = None   # (key, IMU-only flag per controller tick)
+        self._fused_key: object = None   # what the plan was made for (_make_fused_plan)
+        self._fused_plan: list[tuple[bool, bool, bool, bool] | None] = []
         self._apply_sim_params()
         self.vehicle = Vehicle(self.fc, VehicleHarness(
             ticks=lambda: self.tick, tick_rate=self.base_rate, truth=self.truth_state,
@@ -251,12 +252,12 @@ class Simulation:
         """``_python_step`` for a tick with an IMU sample: its sensor samples but the GPS's and the estimator's
         update (and, when the attitude loop is the only task, the compiled attitude law) in one C call
         (``vfc.sitl._tick``); False, having done nothing, for a tick it does not take."""
+        sensors = self.sensors
+        if self._fused_key != (self.scheduler.version, sensors.config):
+            self._fused_key, self._fused_plan = self._make_fused_plan()
         plan = self._fused_plan
-        if plan is None or plan[0] != (self.scheduler.version, self.sensors.config):
-            plan = self._fused_plan = self._make_fused_plan()
-        entries = plan[1]
-        fc, sensors, estimator, quad = self.fc, self.sensors, self.estimator, self.quad
-        entry = entries[(tick // self.ctrl_ticks) % len(entries)] if entries else None
+        entry = plan[(tick // self.ctrl_ticks) % len(plan)] if plan else None
+        fc, estimator, quad = self.fc, self.estimator, self.quad
         if (entry is None or not sensors.imu.enabled or fc.cfg.use_truth or fc.armed != self._was_armed
                 or not estimator.use_fastpath or quad.backend != "c"):
             return False
