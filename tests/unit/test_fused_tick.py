@@ -1,8 +1,8 @@
 """The fused controller tick ``vfc.sitl._tick`` flies exactly the flight of the Python path.
 
 ``Simulation.step`` takes a tick with an IMU sample in one C call (the IMU, barometer and magnetometer
-samples, the estimator's update and, when the attitude loop is the only task due, the compiled attitude
-law: vfc/sitl/_tick.c); ``use_fused_tick = False`` runs every tick in Python. The reference here is the
+samples, the estimator's update and, when the attitude loop is the first task due, the compiled attitude
+law: vfc/sitl/_tick.c; the other tasks after it in Python); ``use_fused_tick = False`` runs every tick in Python. The reference here is the
 all-Python vehicle (``use_fused_tick``, ``Estimator.use_fastpath`` and ``FlightController.use_fastpath``
 all off; the C physics kernel in both, as the fused tick needs it). Every tick's physics state, estimate,
 rotor commands, sensor samples and readings are compared with ``==`` (no tolerance), over flights that
@@ -130,8 +130,8 @@ def test_fused_px4_flight_is_the_python_flight() -> None:
 
 @needs_c
 def test_a_controller_rate_task_keeps_the_flight() -> None:
-    """A task added at the controller rate (as a re-simulation's check is) makes no tick attitude-only: every
-    tick's tasks run in Python after the fused sensing, and the flight stays the same."""
+    """A task added at the controller rate (as a re-simulation's check is) runs after the attitude loop on
+    every tick (the compiled law in the fused call, the task in Python): the flight stays the same."""
     seen: list[int] = []
 
     def script(sim: Simulation) -> None:

@@ -144,15 +144,17 @@ class PositionController:
                ) -> tuple[float, float, float]:
         """Roll, pitch [rad] and thrust [N] to follow ``ref`` from the estimated pos, vel, acc (ENU)."""
         g = self.gains
+        r_pos, r_vel, r_acc = ref.pos, ref.vel, ref.acc
+        integral, drag, mass = self._integral, self.drag, self.mass
         d = [0.0, 0.0, 0.0]
         for i, ax in enumerate((g.x, g.y, g.z)):
-            e_p = ref.pos[i] - pos[i]
+            e_p = r_pos[i] - pos[i]
             if integrate and ax.ki > 0.0:
-                v = self._integral[i] + ax.ki * e_p * dt
-                self._integral[i] = max(-ax.i_limit, min(ax.i_limit, v))
-            d[i] = (ref.acc[i] + ax.kp * e_p + ax.kd * (ref.vel[i] - vel[i])
-                    + ax.kdd * (ref.acc[i] - acc[i]) + self._integral[i]
-                    + self.drag[i] * vel[i] / self.mass)          # eq. (27)
+                v = integral[i] + ax.ki * e_p * dt
+                integral[i] = max(-ax.i_limit, min(ax.i_limit, v))
+            d[i] = (r_acc[i] + ax.kp * e_p + ax.kd * (r_vel[i] - vel[i])
+                    + ax.kdd * (r_acc[i] - acc[i]) + integral[i]
+                    + drag[i] * vel[i] / mass)          # eq. (27)
         lim = self.limits
         d[2] = max(d[2], -lim.max_accel_z_down)
         # Tilt limit: scale the horizontal demand so that atan(|d_xy| / (d_z + g)) <= max_tilt.

@@ -10,9 +10,9 @@ give the same flight, bit for bit.
 
 With the compiled extensions built, a tick with an IMU sample (every tick at the default rates) takes its
 sensor samples but the GPS's and the estimator's update in one C call (``vfc.sitl._tick``), and when the
-attitude loop is its only task (7 of 8) the compiled attitude law in the same call, instead of the Python
-around them; the numbers are the same (``use_fused_tick`` False: every tick runs the Python path, the
-reference).
+attitude loop is its first task (every tick of an ArduPilot vehicle) the compiled attitude law in the same
+call, instead of the Python around them; the numbers are the same (``use_fused_tick`` False: every tick
+runs the Python path, the reference).
 """
 
 from __future__ import annotations
@@ -50,6 +50,9 @@ if _ctick is not None:   # the barometer's ISA, from the module that defines it
     _ctick.constants(_sensors.ISA_SEA_LEVEL_PRESSURE, _sensors.ISA_SEA_LEVEL_TEMPERATURE, _sensors.ISA_LAPSE_RATE,
                      _sensors.ISA_TROPOPAUSE, _sensors._ISA_EXP, _sensors._ISA_P11, _sensors._ISA_H_STRAT)
 _FUSED_CLASSES = (SensorReadings, ImuSample, BaroSample, MagSample, NavEstimate)
+# A controller tick in the fused plan: the tasks after the attitude loop (None: it is not the first task),
+# whether the barometer, the GPS and the magnetometer are due.
+_FusedEntry = tuple[tuple[Callable[[int], None], ...] | None, bool, bool, bool]
 _FUSED_PLAN_MAX = 100_000   # controller ticks: a longer pattern of due sensors and tasks is not tabulated
 
 
@@ -180,7 +183,7 @@ class Simulation:
         self._was_armed = False
         self.use_fused_tick = True   # False: every tick runs the Python path (the reference)
         self._fused_key: object = None   # what the plan was made for (_make_fused_plan)
-        self._fused_plan: list[tuple[bool, bool, bool, bool] | None] = []
+        self._fused_plan: list[_FusedEntry | None] = []
         self._apply_sim_params()
         self.vehicle = Vehicle(self.fc, VehicleHarness(
             ticks=lambda: self.tick, tick_rate=self.base_rate, truth=self.truth_state,
@@ -250,8 +253,9 @@ class Simulation:
 
     def _fused_step(self, tick: int) -> bool:
         """``_python_step`` for a tick with an IMU sample: its sensor samples but the GPS's and the estimator's
-        update (and, when the attitude loop is the only task, the compiled attitude law) in one C call
-        (``vfc.sitl._tick``); False, having done nothing, for a tick it does not take."""
+        update (and, when the attitude loop is the first task due, the compiled attitude law) in one C call
+        (``vfc.sitl._tick``), the other tasks in Python; False, having done nothing, for a tick it does not
+        take."""
         sensors = self.sensors
         if self._fused_key != (self.scheduler.version, sensors.config):
             self._fused_key, self._fused_plan = self._make_fused_plan()
@@ -261,12 +265,12 @@ class Simulation:
         if (entry is None or not sensors.imu.enabled or fc.cfg.use_truth or fc.armed != self._was_armed
                 or not estimator.use_fastpath or quad.backend != "c"):
             return False
-        attitude_only, baro_due, gps_due, mag_due = entry
+        after_attitude, baro_due, gps_due, mag_due = entry
         t = tick / self.base_rate
         baro = sensors.baro if baro_due and sensors.baro.enabled else None
         mag = sensors.mag if mag_due and sensors.mag.enabled else None
         gps = sensors.gps.sample(quad, t) if gps_due else None   # the GPS in Python (None when disabled)
-        law = fc.compiled_attitude_law() if attitude_only else None
+        law = fc.compiled_attitude_law() if after_attitude is not None else None
         dt = self.ctrl_dt
         readings, est, commands = _ctick.imu_tick(quad.kernel, sensors.imu, baro, gps, mag, tick, t, estimator, dt,
                                                   law, fc.target, _FUSED_CLASSES)
@@ -284,19 +288,22 @@ class Simulation:
             fc.gps_fix = gps.fix_type >= GpsFix.FIX_3D
         elif not sensors.gps.enabled:
             fc.gps_fix = False
-        if commands is None:   # the tasks in Python (the attitude loop's compiled law saturates, or others due)
+        if commands is None:   # the tasks as the scheduler runs them (no compiled law now, or it saturates)
             self.scheduler.run(tick)
-        else:                  # the attitude loop alone: what attitude_update does on its compiled branch
+        else:                  # the attitude loop first: what attitude_update does on its compiled branch
             fc.time = t
             fc.est = est
             fc.rotor_commands = commands
+            for task in after_attitude:   # then the tasks after it, in the scheduler's order
+                task(tick)
         quad.step(fc.rotor_commands, dt)
         return True
 
-    def _make_fused_plan(self) -> tuple[object, list[tuple[bool, bool, bool, bool] | None]]:
+    def _make_fused_plan(self) -> tuple[object, list[_FusedEntry | None]]:
         """For each controller tick of the repeating pattern of due sensors and tasks, what ``_fused_step``
-        does: None (the tick is Python's: the IMU is not due), else (the attitude loop is the only task, the
-        barometer, the GPS, the magnetometer is due). Empty: a pattern too long to tabulate."""
+        does: None (the tick is Python's: the IMU is not due), else (the tasks due after the attitude loop
+        when it is the first, else None; whether the barometer, the GPS, the magnetometer is due). Empty: a
+        pattern too long to tabulate."""
         key = (self.scheduler.version, self.sensors.config)
         c = self.ctrl_ticks
         divisors = self.sensors.divisors(self.base_rate)
@@ -307,12 +314,12 @@ class Simulation:
         if length > _FUSED_PLAN_MAX:
             return key, []
         di, db, dg, dm = divisors
-        entries: list[tuple[bool, bool, bool, bool] | None] = []
+        entries: list[_FusedEntry | None] = []
         for k in range(length):
             tick = k * c
             due = self.scheduler.due(tick)
-            attitude_only = len(due) == 1 and due[0] is self._attitude_fn
-            entries.append(None if tick % di else (attitude_only, not tick % db, not tick % dg, not tick % dm))
+            after = due[1:] if due and due[0] is self._attitude_fn else None
+            entries.append(None if tick % di else (after, not tick % db, not tick % dg, not tick % dm))
         return key, entries
 
     def run(self, seconds: float, until: Callable[[Simulation], bool] | None = None) -> bool:
