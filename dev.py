@@ -7,7 +7,7 @@
     python3 dev.py vfc ARGS...             # any other vfc command inside the venv
 
 The virtual environment lives in ``.venv`` next to this file. It is (re)installed only when
-``pyproject.toml``, ``setup.py`` or the C kernel changed since the last install, so repeated calls
+``pyproject.toml``, ``setup.py`` or a C extension's source changed since the last install, so repeated calls
 start at once.
 """
 
@@ -24,7 +24,8 @@ ROOT = Path(__file__).resolve().parent
 VENV = ROOT / ".venv"
 STAMP = VENV / ".dev-stamp"
 BIN = VENV / ("Scripts" if os.name == "nt" else "bin")
-INSTALL_INPUTS = ("pyproject.toml", "setup.py", "sim/_kernel.c", "vfc/_fastpath.c", "vfc/_estimator.c")
+INSTALL_INPUTS = ("pyproject.toml", "setup.py", "sim/_kernel.c", "sim/_kernel_api.h", "vfc/_fastpath.c",
+                  "vfc/_fastpath_api.h", "vfc/_estimator.c", "vfc/_estimator_api.h", "vfc/sitl/_tick.c")
 
 
 def _fingerprint(extra: str) -> str:

@@ -1,13 +1,13 @@
 """The fused controller tick ``vfc.sitl._tick`` flies exactly the flight of the Python path.
 
 ``Simulation.step`` takes a tick with an IMU sample in one C call (the IMU, barometer and magnetometer
-samples, the estimator's update and, when the attitude loop is the first task due, the compiled attitude
-law: vfc/sitl/_tick.c; the other tasks after it in Python); ``use_fused_tick = False`` runs every tick in Python. The reference here is the
-all-Python vehicle (``use_fused_tick``, ``Estimator.use_fastpath`` and ``FlightController.use_fastpath``
-all off; the C physics kernel in both, as the fused tick needs it). Every tick's physics state, estimate,
-rotor commands, sensor samples and readings are compared with ``==`` (no tolerance), over flights that
-take every branch: GPS and barometer outages (the estimator's Python ticks), a magnetometer switched off,
-gusts, PX4's policy task, ideal sensors, and a task added at the controller rate.
+samples, the estimator's update and, when the attitude loop is the first task due, the compiled attitude law:
+vfc/sitl/_tick.c; the other tasks after it in Python); ``use_fused_tick = False`` runs every tick in Python.
+The reference here is the all-Python vehicle (``use_fused_tick``, ``Estimator.use_fastpath`` and
+``FlightController.use_fastpath`` all off; the C physics kernel in both, as the fused tick needs it). Every
+tick's physics state, estimate, rotor commands, sensor samples and readings are compared with ``==`` (no
+tolerance), over flights that take every branch: GPS and barometer outages (the estimator's Python ticks), a
+magnetometer switched off, gusts, PX4's policy task, ideal sensors, and a task added at the controller rate.
 
 The equivalence tests skip when the extension is not built; ``test_fused_tick_is_built_when_a_compiler_
 exists`` fails instead of skipping when a C compiler is on the PATH, so a broken build cannot hide.
@@ -150,7 +150,7 @@ def test_imu_tick_refuses_wrong_objects() -> None:
     sim.step()
     args = [sim.quad.kernel, sim.sensors.imu, None, None, None, 3, 0.0025, sim.estimator, 0.0025, None,
             sim.fc.target, simulation_module._FUSED_CLASSES]
-    with pytest.raises(TypeError, match="kernel must be a sim._kernel.Kernel"):
+    with pytest.raises(TypeError, match=r"kernel must be a sim\._kernel\.Kernel"):
         _c.imu_tick(object(), *args[1:])
     with pytest.raises(TypeError, match="law must be"):
         _c.imu_tick(*args[:9], object(), *args[10:])

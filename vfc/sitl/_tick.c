@@ -1,27 +1,34 @@
-/* vfc.sitl._tick: the harness's IMU-only controller tick in one C call, the same arithmetic as the Python.
+/* vfc.sitl._tick: a controller tick's sensing, estimate and attitude law in one C call, the Python's arithmetic.
  *
- *   imu_tick(kernel, imu, tick, t, readings_class, sample_class, est, dt, estimate_class, law, target)
+ *   imu_tick(kernel, imu, baro, gps_sample, mag, tick, t, est, dt, law, target, classes)
  *       -> (readings, estimate or None, rotor commands or None)
+ *   constants(p0, t0, lapse, tropopause, exponent, p11, h_strat)   sim.sensors' ISA, for the barometer
  *
- * For a tick at which the IMU alone of the sensors is due and the attitude loop alone of the tasks
- * (vfc/sitl/simulation.py decides which), it does in one call what Simulation.step's Python does:
+ * For a tick at which the IMU is due (vfc/sitl/simulation.py's Simulation._fused_step decides, and does the
+ * rest of the tick in Python), it does in one call what Simulation._python_step's Python does up to the
+ * tasks, and the attitude loop's compiled law:
  *
- *   1. sim.sensors.Imu.sample(quad, t): the body rates and specific force of the kernel's state (the
- *      quad's state: Quadcopter keeps the kernel's) plus the IMU's biases and the next row of its noise
- *      (none when noise-free), as an ImuSample of sample_class; then SensorReadings(tick, t, imu, None,
- *      None, None) of readings_class. The IMU must be enabled (the caller checks).
+ *   1. The samples SensorSuite.sample would take, on the kernel's state (the quad's: Quadcopter reads its
+ *      state from the kernel): Imu.sample (the body rates and specific force plus the IMU's biases and the
+ *      next row of its noise, none when noise-free), Barometer.sample (baro not None: due and enabled;
+ *      sim.sensors' isa_pressure, isa_temperature and isa_altitude) and Magnetometer.sample (mag not None;
+ *      sim.rotation's rotation_matrix and euler_from_quat), each drawing its noise from its own stream as
+ *      the Python does; the GPS sample comes taken (gps_sample, or None). Then the SensorReadings. classes
+ *      = (SensorReadings, ImuSample, BaroSample, MagSample, NavEstimate), the types to make.
  *   2. Estimator.update(readings, dt) through vfc._estimator's update (vfc/_estimator_api.h); when that
  *      declines the tick (None: a tick the Python estimator must take) the call stops here and returns
  *      (readings, None, None).
- *   3. With law an AttitudeLaw (the caller gives one only when FlightController.attitude_update is sure to
- *      take its compiled branch, see compiled_attitude_law), the law on the new estimate's euler and rates
- *      and target's roll, pitch, yaw, yaw_rate and thrust (vfc/_fastpath_api.h): the rotor speeds as a
- *      tuple, or None when the allocation saturates (the Python allocator's tick). law None: None.
+ *   3. With law an AttitudeLaw (the caller gives one only when the attitude loop is the tick's first task
+ *      and FlightController.attitude_update is sure to take its compiled branch: compiled_attitude_law),
+ *      the law on the new estimate's euler and rates and target's roll, pitch, yaw, yaw_rate and thrust
+ *      (vfc/_fastpath_api.h): the rotor speeds as a tuple, or None when the allocation saturates (the
+ *      Python allocator's tick). law None: None.
  *
  * Each step computes in the order of the Python it replaces (setup.py builds with -std=c99: no fused
- * multiply-add), so a flight with this tick is the Python flight bit for bit (tests/unit/test_fused_tick.py).
- * The IMU's attributes are read by name at every call (as Imu.sample reads them), so a reconfigured IMU is
- * sampled as the Python would.
+ * multiply-add; pow, exp, log, atan2 are the libm functions Python's float ** and math module call, with
+ * math.atan2's and float %'s conventions), so a flight with this tick is the Python flight bit for bit
+ * (tests/unit/test_fused_tick.py). The sensors' attributes are read by name at every call (as their sample
+ * methods read them), so a reconfigured sensor is sampled as the Python would.
  *
  * Builds against CPython 3.10-3.13.
  */

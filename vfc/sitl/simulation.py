@@ -25,11 +25,11 @@ from types import ModuleType
 import numpy as np
 
 from sim import Environment, Quadcopter, WindModel, airframes
+from sim import sensors as _sensors
 from sim.airframes import STANDARD_GRAVITY
 from sim.battery import Battery, BatteryConfig, HoverEndurance
 from sim.battery import hover_endurance as hover_endurance_of
 from sim.geodesy import Home
-from sim import sensors as _sensors
 from sim.sensors import BaroSample, GpsFix, GpsSample, ImuSample, MagSample, SensorConfig, SensorReadings, SensorSuite
 from vfc import param_specs
 from vfc.control.model import VehicleModel
@@ -42,7 +42,7 @@ from vfc.types import Flavour, NavEstimate
 from vfc.vehicle import Vehicle, VehicleHarness
 
 _ctick: ModuleType | None
-try:  # the fused IMU-only tick is optional (built by setup.py when a C compiler is present)
+try:  # the fused tick is optional (built by setup.py when a C compiler is present)
     from vfc.sitl import _tick as _ctick
 except ImportError:  # pragma: no cover - exercised on machines without a compiler
     _ctick = None
@@ -219,7 +219,7 @@ class Simulation:
         if self.params.version != self._sim_param_version:
             self._apply_sim_params()
         tick = self.tick
-        if not (self.use_fused_tick and _ctick is not None and self._fused_step(tick)):
+        if not (self.use_fused_tick and self._fused_step(tick)):
             self._python_step(tick)
         self.tick = tick + self.ctrl_ticks
         for obs in self.observers:
@@ -256,6 +256,8 @@ class Simulation:
         update (and, when the attitude loop is the first task due, the compiled attitude law) in one C call
         (``vfc.sitl._tick``), the other tasks in Python; False, having done nothing, for a tick it does not
         take."""
+        if _ctick is None:
+            return False
         sensors = self.sensors
         if self._fused_key != (self.scheduler.version, sensors.config):
             self._fused_key, self._fused_plan = self._make_fused_plan()
@@ -294,7 +296,7 @@ class Simulation:
             fc.time = t
             fc.est = est
             fc.rotor_commands = commands
-            for task in after_attitude:   # then the tasks after it, in the scheduler's order
+            for task in after_attitude or ():   # then the tasks after it, in the scheduler's order
                 task(tick)
         quad.step(fc.rotor_commands, dt)
         return True
