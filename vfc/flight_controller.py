@@ -86,6 +86,7 @@ class FlightController:
         self._alloc_version = -1
         self.use_fastpath = True   # False: the attitude loop runs the Python laws only (the reference)
         self._fast_law: fastpath.AttitudeLaw | None = None
+        self._fast_law_object: object | None = None   # the AttitudeLaw whose rotor_speeds _fast_law is
         self.position_control = PositionController(self.cfg.position_gains, self.cfg.limits, model.mass,
                                                    model.gravity, model.drag)
         self.guidance = Guidance(self.cfg.wp_limits, self.cfg.yaw_slew)
@@ -343,6 +344,7 @@ class FlightController:
             self.allocator.set_limits(self.cfg.spin_min * wmax, wmax)
             self._alloc_version = self.cfg.version
             self._fast_law = fastpath.attitude_law(self.cfg.attitude_gains, self.model.inertia, self.allocator)
+            self._fast_law_object = getattr(self._fast_law, "__self__", None)   # for compiled_attitude_law
         t = self.target
         if self._fast_law is not None and self.use_fastpath:
             # Compiled eq. (4), (23), (24); None when the allocation saturates: the Python laws below do that.
@@ -366,9 +368,9 @@ class FlightController:
         (vfc.sitl's fused tick): it then sets ``time``, ``est`` and ``rotor_commands`` as ``attitude_update``
         does, and calls ``attitude_update`` instead when the law saturates."""
         if (not self.armed or (self.landed and not self.taking_off) or not self.use_fastpath
-                or self._alloc_version != self.cfg.version or self._fast_law is None):
+                or self._alloc_version != self.cfg.version):
             return None
-        return getattr(self._fast_law, "__self__", None)
+        return self._fast_law_object
 
     def navigation_update(self, time: float) -> None:
         """Navigation loop: mode guidance, position control, land detection, mission progress."""

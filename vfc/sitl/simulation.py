@@ -182,7 +182,9 @@ class Simulation:
         self._sim_param_version = -1
         self._was_armed = False
         self.use_fused_tick = True   # False: every tick runs the Python path (the reference)
-        self._fused_key: object = None   # what the plan was made for (_make_fused_plan)
+        # The fused tick's plan (_make_fused_plan) and the scheduler version and sensor configuration it is for
+        self._fused_version = -1
+        self._fused_config: SensorConfig | None = None
         self._fused_plan: list[_FusedEntry | None] = []
         self._apply_sim_params()
         self.vehicle = Vehicle(self.fc, VehicleHarness(
@@ -259,8 +261,8 @@ class Simulation:
         if _ctick is None:
             return False
         sensors = self.sensors
-        if self._fused_key != (self.scheduler.version, sensors.config):
-            self._fused_key, self._fused_plan = self._make_fused_plan()
+        if self._fused_version != self.scheduler.version or self._fused_config is not sensors.config:
+            self._fused_version, self._fused_config, self._fused_plan = self._make_fused_plan()
         plan = self._fused_plan
         entry = plan[(tick // self.ctrl_ticks) % len(plan)] if plan else None
         fc, estimator, quad = self.fc, self.estimator, self.quad
@@ -301,12 +303,12 @@ class Simulation:
         quad.step(fc.rotor_commands, dt)
         return True
 
-    def _make_fused_plan(self) -> tuple[object, list[_FusedEntry | None]]:
+    def _make_fused_plan(self) -> tuple[int, SensorConfig, list[_FusedEntry | None]]:
         """For each controller tick of the repeating pattern of due sensors and tasks, what ``_fused_step``
         does: None (the tick is Python's: the IMU is not due), else (the tasks due after the attitude loop
         when it is the first, else None; whether the barometer, the GPS, the magnetometer is due). Empty: a
-        pattern too long to tabulate."""
-        key = (self.scheduler.version, self.sensors.config)
+        pattern too long to tabulate. Returned with the scheduler version and sensor configuration it is for."""
+        version, config = self.scheduler.version, self.sensors.config
         c = self.ctrl_ticks
         divisors = self.sensors.divisors(self.base_rate)
         length = self.scheduler.cycle_ticks // c
@@ -314,7 +316,7 @@ class Simulation:
             period = d // math.gcd(d, c)
             length = length * period // math.gcd(length, period)
         if length > _FUSED_PLAN_MAX:
-            return key, []
+            return version, config, []
         di, db, dg, dm = divisors
         entries: list[_FusedEntry | None] = []
         for k in range(length):
@@ -322,7 +324,7 @@ class Simulation:
             due = self.scheduler.due(tick)
             after = due[1:] if due and due[0] is self._attitude_fn else None
             entries.append(None if tick % di else (after, not tick % db, not tick % dg, not tick % dm))
-        return key, entries
+        return version, config, entries
 
     def run(self, seconds: float, until: Callable[[Simulation], bool] | None = None) -> bool:
         """Step for ``seconds`` of simulated time, or until ``until(sim)`` is true (then return True)."""
