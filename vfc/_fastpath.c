@@ -22,6 +22,14 @@
  * are the Python reference's to the last bit on the machines tested (tests/unit/test_fastpath.py holds them
  * to 1e-12 relative).
  *
+ * position_update(pc, ref, pos, vel, acc, dt, integrate) is PositionController.update (vfc/control/
+ * position.py: eq. (29) with eq. (27)'s drag, the tilt limit, attitude_from_acceleration's eq. (26)) in the
+ * same way: the Python's operation order, libm's sin, cos, tan, asin, atan2 and sqrt (math.atan2's zero
+ * conventions), math.hypot called as it is (CPython's own algorithm); it writes the controller's
+ * integrators and last_accel as the Python does, and returns None, having changed nothing, when a number on
+ * the way is not finite or a division would be by zero, so that the Python raises or carries it as before
+ * (tests/unit/test_position_law.py: equal with ==).
+ *
  * Builds against CPython 3.10-3.13 (limited to API present in all four).
  */
 #define PY_SSIZE_T_CLEAN
@@ -277,6 +285,192 @@ static PyTypeObject LawType = {
 };
 
 /* ---------------------------------------------------------------------------------------------------------
+ * PositionController.update (vfc/control/position.py) with attitude_from_acceleration, line by line.
+ */
+
+enum { P_GAINS, P_X, P_Y, P_Z, P_KP, P_KD, P_KDD, P_KI, P_I_LIMIT, P_INTEGRAL, P_DRAG, P_MASS, P_GRAVITY, P_LIMITS,
+       P_MAX_TILT, P_MAX_ACCEL_Z_DOWN, P_THRUST_MIN, P_THRUST_MAX, P_POS, P_VEL, P_ACC, P_YAW, P_LAST_ACCEL,
+       P_HYPOT, P_COUNT };
+static const char *const pname_text[P_COUNT] = {
+    "gains", "x", "y", "z", "kp", "kd", "kdd", "ki", "i_limit", "_integral", "drag", "mass", "gravity", "limits",
+    "max_tilt", "max_accel_z_down", "thrust_min", "thrust_max", "pos", "vel", "acc", "yaw", "last_accel", "hypot",
+};
+static PyObject *pname[P_COUNT];
+static PyObject *math_hypot;   /* math.hypot: CPython's own algorithm, not libm's hypot */
+
+/* libm's sin and cos called one by one as Python's math module does (GCC would otherwise merge a sin and a
+ * cos of the same angle into one sincos call, which need not round alike). */
+static double (*volatile libm_sin)(double) = sin;
+static double (*volatile libm_cos)(double) = cos;
+
+static int pattr_double(PyObject *obj, int which, double *out)
+{
+    PyObject *o = PyObject_GetAttr(obj, pname[which]);
+    if (o == NULL) return -1;
+    int rc = as_double(o, pname_text[which], out);
+    Py_DECREF(o);
+    return rc;
+}
+
+static int pattr_vector(PyObject *obj, int which, Py_ssize_t n, double *out)
+{
+    PyObject *o = PyObject_GetAttr(obj, pname[which]);
+    if (o == NULL) return -1;
+    int rc = read_vector(o, n, pname_text[which], out);
+    Py_DECREF(o);
+    return rc;
+}
+
+/* Python's math.atan2 (CPython m_atan2) for finite arguments is libm's atan2 but at y == 0. */
+static double py_atan2_finite(double y, double x)
+{
+    if (y == 0.) return copysign(1., x) == 1. ? copysign(0., y) : copysign(Py_MATH_PI, y);
+    return atan2(y, x);
+}
+
+/* position_update(pc, ref, pos, vel, acc, dt, integrate) -> (roll, pitch, thrust) or None
+ *
+ * PositionController.update(ref, pos, vel, acc, dt, integrate=integrate) on the PositionController pc,
+ * in its operation order; it writes pc._integral's items and pc.last_accel as the Python does. None, having
+ * changed nothing, when a number on the way is not finite or a division would be by zero (the Python then
+ * runs the tick and raises or carries the NaN as it does). */
+static PyObject *py_position_update(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+{
+    if (nargs != 7) {
+        PyErr_Format(PyExc_TypeError, "position_update() takes 7 arguments (pc, ref, pos, vel, acc, dt, "
+                     "integrate), %zd given", nargs);
+        return NULL;
+    }
+    PyObject *pc = args[0], *ref = args[1];
+    double pos[3], vel[3], acc[3], dt, rp[3], rv[3], ra[3], yaw, integral[3], drag[3], mass, gravity;
+    double kp[3], kd[3], kdd[3], ki[3], ilim[3], max_tilt, max_down, t_min, t_max;
+    const int integrate = PyObject_IsTrue(args[6]);
+    if (integrate < 0) return NULL;
+    if (read_vector(args[2], 3, "pos", pos) < 0 || read_vector(args[3], 3, "vel", vel) < 0
+        || read_vector(args[4], 3, "acc", acc) < 0 || as_double(args[5], "dt", &dt) < 0
+        || pattr_vector(ref, P_POS, 3, rp) < 0 || pattr_vector(ref, P_VEL, 3, rv) < 0
+        || pattr_vector(ref, P_ACC, 3, ra) < 0 || pattr_double(ref, P_YAW, &yaw) < 0
+        || pattr_vector(pc, P_DRAG, 3, drag) < 0 || pattr_double(pc, P_MASS, &mass) < 0
+        || pattr_double(pc, P_GRAVITY, &gravity) < 0) {
+        return NULL;
+    }
+    PyObject *list = PyObject_GetAttr(pc, pname[P_INTEGRAL]);
+    if (list == NULL) return NULL;
+    PyObject *gains = NULL, *limits = NULL, *result = NULL;
+    if (!PyList_CheckExact(list) || PyList_GET_SIZE(list) != 3) {   /* not the Python's list: the Python */
+        result = Py_NewRef(Py_None);
+        goto done;
+    }
+    if (read_vector(list, 3, "_integral", integral) < 0 || (gains = PyObject_GetAttr(pc, pname[P_GAINS])) == NULL
+        || (limits = PyObject_GetAttr(pc, pname[P_LIMITS])) == NULL
+        || pattr_double(limits, P_MAX_TILT, &max_tilt) < 0 || pattr_double(limits, P_MAX_ACCEL_Z_DOWN, &max_down) < 0
+        || pattr_double(limits, P_THRUST_MIN, &t_min) < 0 || pattr_double(limits, P_THRUST_MAX, &t_max) < 0) {
+        goto done;
+    }
+    for (int i = 0; i < 3; i++) {
+        PyObject *ax = PyObject_GetAttr(gains, pname[P_X + i]);
+        if (ax == NULL) goto done;
+        const int rc = pattr_double(ax, P_KP, &kp[i]) < 0 || pattr_double(ax, P_KD, &kd[i]) < 0
+                       || pattr_double(ax, P_KDD, &kdd[i]) < 0 || pattr_double(ax, P_KI, &ki[i]) < 0
+                       || pattr_double(ax, P_I_LIMIT, &ilim[i]) < 0;
+        Py_DECREF(ax);
+        if (rc) goto done;
+    }
+    if (mass == 0.0) {   /* drag / mass: ZeroDivisionError in the Python */
+        result = Py_NewRef(Py_None);
+        goto done;
+    }
+    /* eq. (29) with eq. (27)'s drag, per axis */
+    double d[3], integ[3];
+    int written[3] = {0, 0, 0};
+    for (int i = 0; i < 3; i++) {
+        const double e_p = rp[i] - pos[i];
+        integ[i] = integral[i];
+        if (integrate && ki[i] > 0.0) {
+            const double v = integral[i] + ki[i] * e_p * dt;
+            const double lo = -ilim[i];
+            const double m = v < ilim[i] ? v : ilim[i];   /* min(i_limit, v) */
+            integ[i] = m > lo ? m : lo;                    /* max(-i_limit, ...) */
+            written[i] = 1;
+        }
+        d[i] = ra[i] + kp[i] * e_p + kd[i] * (rv[i] - vel[i]) + kdd[i] * (ra[i] - acc[i]) + integ[i]
+               + drag[i] * vel[i] / mass;
+    }
+    const double down = -max_down;
+    d[2] = down > d[2] ? down : d[2];   /* max(d[2], -max_accel_z_down) */
+    int finite = isfinite(d[0]) && isfinite(d[1]) && isfinite(d[2]) && isfinite(max_tilt) && isfinite(yaw)
+                 && isfinite(gravity);
+    if (!finite) {
+        result = Py_NewRef(Py_None);
+        goto done;
+    }
+    PyObject *hx = PyFloat_FromDouble(d[0]), *hy = PyFloat_FromDouble(d[1]);
+    PyObject *hargs[2] = {hx, hy};
+    PyObject *hobj = hx != NULL && hy != NULL ? PyObject_Vectorcall(math_hypot, hargs, 2, NULL) : NULL;
+    Py_XDECREF(hx);
+    Py_XDECREF(hy);
+    if (hobj == NULL) goto done;
+    const double h = PyFloat_AsDouble(hobj);
+    Py_DECREF(hobj);
+    const double h_max = (d[2] + gravity) * tan(max_tilt);
+    if (!isfinite(h_max)) {
+        result = Py_NewRef(Py_None);
+        goto done;
+    }
+    if (h > h_max && h_max > 0.0) {
+        d[0] *= h_max / h;
+        d[1] *= h_max / h;
+    }
+    /* attitude_from_acceleration(d, ref.yaw, mass, gravity), eq. (26) */
+    const double sy = libm_sin(yaw), cy = libm_cos(yaw);
+    const double dzg = d[2] + gravity;
+    const double norm = sqrt(d[0] * d[0] + d[1] * d[1] + dzg * dzg);
+    if (!(norm != 0.0) || !isfinite(norm)) {
+        result = Py_NewRef(Py_None);
+        goto done;
+    }
+    double arg = (d[0] * sy - d[1] * cy) / norm;
+    arg = arg < 1.0 ? arg : 1.0;     /* min(1.0, ...) */
+    arg = arg > -1.0 ? arg : -1.0;   /* max(-1.0, ...) */
+    const double roll = asin(arg);
+    const double pitch = py_atan2_finite(d[0] * cy + d[1] * sy, dzg);
+    const double sf = libm_sin(roll), cf = libm_cos(roll);
+    const double st = libm_sin(pitch), ct = libm_cos(pitch);
+    double thrust = mass * (d[0] * (st * cy * cf + sy * sf) + d[1] * (st * sy * cf - cy * sf) + dzg * ct * cf);
+    if (!isfinite(roll) || !isfinite(pitch) || !isfinite(thrust)) {
+        result = Py_NewRef(Py_None);
+        goto done;
+    }
+    const double m = thrust < t_max ? thrust : t_max;   /* min(thrust_max, thrust) */
+    thrust = m > t_min ? m : t_min;                      /* max(thrust_min, ...) */
+    /* commit: the integrators written, last_accel, the targets */
+    for (int i = 0; i < 3; i++) {
+        if (!written[i]) continue;
+        PyObject *f = PyFloat_FromDouble(integ[i]);
+        if (f == NULL || PyList_SetItem(list, i, f) < 0) goto done;   /* steals f */
+    }
+    PyObject *last = Py_BuildValue("(ddd)", d[0], d[1], d[2]);
+    if (last == NULL) goto done;
+    const int rc = PyObject_SetAttr(pc, pname[P_LAST_ACCEL], last);
+    Py_DECREF(last);
+    if (rc < 0) goto done;
+    result = Py_BuildValue("(ddd)", roll, pitch, thrust);
+done:
+    Py_DECREF(list);
+    Py_XDECREF(gains);
+    Py_XDECREF(limits);
+    return result;
+}
+
+static PyMethodDef module_methods[] = {
+    {"position_update", (PyCFunction)(void (*)(void))py_position_update, METH_FASTCALL,
+     "position_update(pc, ref, pos, vel, acc, dt, integrate) -> (roll, pitch, thrust) or None\n\n"
+     "PositionController.update(ref, pos, vel, acc, dt, integrate=integrate) on pc, in C (None, nothing\n"
+     "changed, when a number on the way is not finite: the Python then runs)."},
+    {NULL, NULL, 0, NULL},
+};
+
+/* ---------------------------------------------------------------------------------------------------------
  * The C API for other extensions (vfc/_fastpath_api.h).
  */
 static int api_eval(PyObject *law, const double *euler, const double *nu, const double *target, double *speeds)
@@ -289,13 +483,24 @@ static VfcFastpathAPI fastpath_api = {VFC_FASTPATH_API_VERSION, &LawType, api_ev
 static struct PyModuleDef fastpath_module = {
     PyModuleDef_HEAD_INIT,
     .m_name = "vfc._fastpath",
-    .m_doc = "Compiled fast path of the 400 Hz attitude loop (see vfc.control.fastpath).",
+    .m_doc = "Compiled fast path of the 400 Hz attitude loop and the position controller (see vfc.control.fastpath).",
     .m_size = -1,
+    .m_methods = module_methods,
 };
 
 PyMODINIT_FUNC PyInit__fastpath(void)
 {
     if (PyType_Ready(&LawType) < 0) return NULL;
+    for (int i = 0; i < P_COUNT; i++) {
+        if (pname[i] == NULL && (pname[i] = PyUnicode_InternFromString(pname_text[i])) == NULL) return NULL;
+    }
+    if (math_hypot == NULL) {
+        PyObject *math = PyImport_ImportModule("math");
+        if (math == NULL) return NULL;
+        math_hypot = PyObject_GetAttr(math, pname[P_HYPOT]);
+        Py_DECREF(math);
+        if (math_hypot == NULL) return NULL;
+    }
     PyObject *m = PyModule_Create(&fastpath_module);
     if (m == NULL) return NULL;
     PyObject *capsule = PyCapsule_New(&fastpath_api, VFC_FASTPATH_API_NAME, NULL);

@@ -84,11 +84,11 @@ class FlightController:
         self.cfg = ControlConfig.from_params(params, model)
         self.allocator = Allocator(model)
         self._alloc_version = -1
-        self.use_fastpath = True   # False: the attitude loop runs the Python laws only (the reference)
         self._fast_law: fastpath.AttitudeLaw | None = None
         self._fast_law_object: object | None = None   # the AttitudeLaw whose rotor_speeds _fast_law is
         self.position_control = PositionController(self.cfg.position_gains, self.cfg.limits, model.mass,
                                                    model.gravity, model.drag)
+        self.use_fastpath = True   # False: the attitude and position laws run in Python only (the reference)
         self.guidance = Guidance(self.cfg.wp_limits, self.cfg.yaw_slew)
         self.time = 0.0
         # No estimate until the first attitude tick brings one: nothing healthy, so nothing arms before.
@@ -138,6 +138,17 @@ class FlightController:
         # A value outside a parameter's documented range (ArduPilot's PARAM_SET takes one) must still give a
         # configuration the controller can fly with: refused otherwise.
         self.params.validators.append(self._check_params)
+
+    @property
+    def use_fastpath(self) -> bool:
+        """Whether the attitude loop and the position controller use their compiled laws (``vfc._fastpath``,
+        when built); False: the Python laws only, the reference they are checked against."""
+        return self._use_fastpath
+
+    @use_fastpath.setter
+    def use_fastpath(self, on: bool) -> None:
+        self._use_fastpath = on
+        self.position_control.use_fastpath = on
 
     # --- events -----------------------------------------------------------------------------------------
     def emit(self, severity: Severity, text: str, kind: str = "info", index: int = -1) -> None:

@@ -248,3 +248,68 @@ def test_vertical_accel_is_the_z_row_with_its_integrator():
         pc.vertical_accel(ref, 9.0, 0.0, 0.02)
     assert pc.integral[2] == pytest.approx(0.5)
     assert pc.vertical_accel(ref, 30.0, 5.0, 0.02, integrate=False) == -LIMITS.max_accel_z_down
+
+
+# --- the compiled law (vfc._fastpath.position_update) -----------------------------------------------------
+def _random_case(rng: np.random.Generator) -> tuple[PositionController, PositionController, Reference, tuple]:
+    """Two equal controllers (random gains, limits, drag, integrators) and a random reference and estimate."""
+    def axis() -> AxisGains:
+        return AxisGains(kp=float(rng.uniform(0, 10)), kd=float(rng.uniform(0, 3)), kdd=float(rng.uniform(0, 1.5)),
+                         ki=float(rng.choice([0.0, rng.uniform(0, 2)])), i_limit=float(rng.uniform(0.1, 4)))
+    gains = PositionGains(axis(), axis(), axis())
+    limits = Limits(max_tilt=float(rng.uniform(0.1, 1.2)), max_accel_z_down=float(rng.uniform(1, 9)),
+                    thrust_min=float(rng.uniform(0, 2)), thrust_max=float(rng.uniform(3, 20)))
+    drag = tuple(float(v) for v in rng.uniform(0, 0.5, 3))
+    pcs = []
+    for _ in range(2):
+        pc = PositionController(gains, limits, float(rng.uniform(0.2, 3)), G, drag) if not pcs else \
+            PositionController(gains, limits, pcs[0].mass, G, drag)
+        pcs.append(pc)
+    start = [float(v) for v in rng.normal(0, 2, 3)]
+    pcs[0]._integral, pcs[1]._integral = list(start), list(start)
+    ref = Reference(pos=[float(v) for v in rng.normal(0, 30, 3)], vel=[float(v) for v in rng.normal(0, 4, 3)],
+                    acc=[float(v) for v in rng.normal(0, 3, 3)], yaw=float(rng.uniform(-4, 4)))
+    est = tuple(tuple(float(v) for v in rng.normal(0, s, 3)) for s in (30.0, 4.0, 3.0))
+    return pcs[0], pcs[1], ref, est
+
+
+def test_compiled_position_law_is_the_python_law_exactly():
+    """On 3000 random controllers, references and estimates (the tilt limit active and not, integrating and
+    not): the compiled law's targets, integrators and last_accel equal the Python law's (==, no tolerance)."""
+    from vfc.control import position
+
+    if position._c is None:
+        pytest.skip("vfc._fastpath is not built")
+    rng = np.random.default_rng(15)
+    limited = 0
+    for i in range(3000):
+        fast, slow, ref, (pos, vel, acc) = _random_case(rng)
+        slow.use_fastpath = False
+        integrate = bool(i % 3)
+        dt = float(rng.uniform(0.001, 0.05))
+        assert position._c.position_update(fast, ref, pos, vel, acc, dt, integrate) is not None
+        fast._integral = list(slow._integral)   # the call above wrote them: start again from the same state
+        a = fast.update(ref, pos, vel, acc, dt, integrate=integrate)
+        b = slow.update(ref, pos, vel, acc, dt, integrate=integrate)
+        assert a == b and fast._integral == slow._integral and fast.last_accel == slow.last_accel, i
+        dx, dy, dz = slow.last_accel
+        h_max = (dz + G) * math.tan(slow.limits.max_tilt)
+        limited += abs(math.hypot(dx, dy) - h_max) <= 1e-9 * max(1.0, h_max)   # on the tilt limit: scaled
+    assert 100 < limited < 2900   # the tilt limit scaled the demand on many of them, not on all
+
+
+def test_compiled_position_law_declines_what_it_cannot_take():
+    """A NaN in the estimate: the compiled law returns None and changes nothing (the Python law then runs and
+    carries the NaN as it always did)."""
+    from vfc.control import position
+
+    if position._c is None:
+        pytest.skip("vfc._fastpath is not built")
+    pc = _controller(dataclasses.replace(GAINS, x=AxisGains(kp=1.0, kd=1.0, ki=0.5)))
+    pc._integral = [0.25, 0.0, 0.0]
+    before = (list(pc._integral), pc.last_accel)
+    ref = Reference(pos=[1.0, 2.0, 3.0])
+    assert position._c.position_update(pc, ref, (math.nan, 0.0, 0.0), (0.0,) * 3, (0.0,) * 3, 0.02, True) is None
+    assert (pc._integral, pc.last_accel) == before
+    roll, pitch, thrust = pc.update(ref, (math.nan, 0.0, 0.0), (0.0,) * 3, (0.0,) * 3, 0.02)
+    assert math.isnan(roll) or math.isnan(pitch) or math.isnan(thrust)

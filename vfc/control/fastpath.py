@@ -6,6 +6,9 @@ its rotor speeds are the Python laws' (tests/unit/test_fastpath.py holds them to
 returns None whenever the allocation would saturate (exactly when the allocator reports ``rp_scale`` or
 ``yaw_scale`` < 1), and the flight controller then runs the Python laws, whose saturation by priority stays
 the one implementation. Without the extension ``attitude_law`` returns None and the Python laws fly alone.
+
+The same extension holds the position controller's law (``position_update``, which
+``PositionController.update`` calls itself: vfc/control/position.py).
 """
 
 from __future__ import annotations

@@ -21,6 +21,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from types import ModuleType
+
+_c: ModuleType | None
+try:  # the compiled position law is optional (vfc._fastpath, built by setup.py when a C compiler is present)
+    from vfc import _fastpath as _c
+except ImportError:  # pragma: no cover - exercised on machines without a compiler
+    _c = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -112,6 +119,7 @@ class PositionController:
         self.drag = drag
         self._integral = [0.0, 0.0, 0.0]
         self.last_accel: tuple[float, float, float] = (0.0, 0.0, 0.0)
+        self.use_fastpath = True   # False: ``update`` runs the Python law only (the reference)
 
     def reset(self) -> None:
         """Clear the integrators (on a mode change or at takeoff)."""
@@ -142,7 +150,15 @@ class PositionController:
     def update(self, ref: Reference, pos: tuple[float, float, float], vel: tuple[float, float, float],
                acc: tuple[float, float, float], dt: float, *, integrate: bool = True
                ) -> tuple[float, float, float]:
-        """Roll, pitch [rad] and thrust [N] to follow ``ref`` from the estimated pos, vel, acc (ENU)."""
+        """Roll, pitch [rad] and thrust [N] to follow ``ref`` from the estimated pos, vel, acc (ENU).
+
+        With ``vfc._fastpath`` built and ``use_fastpath``, the same law in C in the same operation order
+        (``position_update``: the same numbers, tests/unit/test_position_law.py); it declines (the Python
+        below runs) when a number on the way is not finite."""
+        if _c is not None and self.use_fastpath:
+            out = _c.position_update(self, ref, pos, vel, acc, dt, integrate)
+            if out is not None:
+                return out
         g = self.gains
         r_pos, r_vel, r_acc = ref.pos, ref.vel, ref.acc
         integral, drag, mass = self._integral, self.drag, self.mass
