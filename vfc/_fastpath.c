@@ -462,7 +462,196 @@ done:
     return result;
 }
 
+/* ---------------------------------------------------------------------------------------------------------
+ * StraightLeg.advance (vfc/control/trajectory.py) with _const_jerk, _brake_plan, _follow, _stop_distance,
+ * _speed_jerk and _fits, line by line.
+ */
+
+#define MAX_PHASES 64   /* _brake_plan's phases; a plan longer than this is the Python's */
+
+/* _const_jerk(s, v, a, jerk, t) into out. */
+static void const_jerk(double s, double v, double a, double jerk, double t, double *out)
+{
+    out[0] = s + t * (v + t * (0.5 * a + t * jerk / 6.0));
+    out[1] = v + t * (a + 0.5 * jerk * t);
+    out[2] = a + jerk * t;
+}
+
+/* _brake_plan(v, a, accel, jerk) as (jerk, duration) pairs into phases; their count, or -1 when more than
+ * MAX_PHASES (the recursion of its first branch, unrolled). */
+static int brake_plan(double v, double a, double accel, double jerk, double (*phases)[2])
+{
+    int n = 0;
+    for (;;) {
+        v = 0.0 > v ? 0.0 : v;   /* max(v, 0.0) */
+        if (v <= 0.0 && a <= 0.0) return n;
+        if (n + 3 > MAX_PHASES) return -1;
+        if (a < -accel) {
+            const double t = (-accel - a) / jerk;
+            double out[3];
+            const_jerk(0.0, v, a, jerk, t, out);
+            phases[n][0] = jerk;
+            phases[n][1] = t;
+            n++;
+            if (!(out[1] > 0.0)) return n;
+            v = out[1];
+            a = out[2];
+            continue;
+        }
+        if (a < 0.0 && v < a * a / (2.0 * jerk)) {
+            const double x = a * a - 2.0 * jerk * v;
+            phases[n][0] = jerk;
+            phases[n][1] = (-a - sqrt(x > 0.0 ? x : 0.0)) / jerk;   /* max(0.0, x) */
+            return n + 1;
+        }
+        double peak = sqrt(0.5 * a * a + jerk * v);
+        double hold = 0.0;
+        if (peak > accel) {
+            peak = accel;
+            hold = (v + 0.5 * a * a / jerk - accel * accel / jerk) / accel;
+        }
+        phases[n][0] = -jerk;
+        phases[n][1] = (a + peak) / jerk;
+        phases[n + 1][0] = 0.0;
+        phases[n + 1][1] = hold;
+        phases[n + 2][0] = jerk;
+        phases[n + 2][1] = peak / jerk;
+        return n + 3;
+    }
+}
+
+/* _follow(s, v, a, phases, t) into out (s, v, a); returns whether the phases are over. */
+static int follow(double s, double v, double a, double (*phases)[2], int n, double t, double *out)
+{
+    for (int i = 0; i < n; i++) {
+        const double duration = phases[i][1];
+        const double step = t < duration ? t : duration;   /* min(duration, t) */
+        double next[3];
+        const_jerk(s, v, a, phases[i][0], step, next);
+        s = next[0];
+        v = next[1];
+        a = next[2];
+        t -= step;
+        if (t <= 0.0 && step < duration) {
+            out[0] = s;
+            out[1] = v;
+            out[2] = a;
+            return 0;
+        }
+    }
+    out[0] = s;
+    out[1] = 0.0;
+    out[2] = 0.0;
+    return 1;
+}
+
+/* _stop_distance(v, a, accel, jerk) into *out; -1 for a plan longer than MAX_PHASES. */
+static int stop_distance(double v, double a, double accel, double jerk, double *out)
+{
+    double phases[MAX_PHASES][2], end[3];
+    const int n = brake_plan(v, a, accel, jerk, phases);
+    if (n < 0) return -1;
+    follow(0.0, v, a, phases, n, Py_HUGE_VAL, end);
+    *out = end[0];
+    return 0;
+}
+
+typedef struct {
+    double s, length, v_max, accel, jerk;
+} Leg;
+
+/* StraightLeg._fits(v, a, jerk, dt) into *fits; -1 for a plan longer than MAX_PHASES. */
+static int leg_fits(const Leg *L, double v, double a, double jerk, double dt, int *fits)
+{
+    double next[3], stop;
+    const_jerk(L->s, v, a, jerk, dt, next);
+    if (stop_distance(next[1], next[2], L->accel, L->jerk, &stop) < 0) return -1;
+    *fits = next[0] + stop <= L->length;
+    return 0;
+}
+
+/* leg_advance(s, v, a, length, v_max, accel, jerk, dt) -> (s, v, a) or None
+ *
+ * StraightLeg.advance(dt) for a leg at (s, v, a) of that length, speed limit and acceleration and jerk
+ * limits, past its checks (dt > 0, not done): the new (s, v, a). None for a number that is not finite or a
+ * stop plan longer than MAX_PHASES phases (the Python then advances). */
+static PyObject *py_leg_advance(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+{
+    static const char *const names[8] = {"s", "v", "a", "length", "v_max", "accel", "jerk", "dt"};
+    double x[8];
+    if (nargs != 8) {
+        PyErr_Format(PyExc_TypeError, "leg_advance() takes 8 arguments (s, v, a, length, v_max, accel, jerk, "
+                     "dt), %zd given", nargs);
+        return NULL;
+    }
+    for (int i = 0; i < 8; i++) {
+        if (as_double(args[i], names[i], &x[i]) < 0) return NULL;
+        if (!isfinite(x[i])) Py_RETURN_NONE;
+    }
+    double s = x[0], v = x[1], a = x[2];
+    const double dt = x[7], am = x[5], jm = x[6];
+    const Leg L = {x[0], x[3], x[4], am, jm};
+    if (!(dt > 0.0 && am > 0.0 && jm > 0.0)) Py_RETURN_NONE;   /* the Python raises or divides by zero */
+    /* j_lo, j_hi = max(-jm, (-am - a) / dt), min(jm, (am - a) / dt) */
+    const double lo0 = (-am - a) / dt, hi0 = (am - a) / dt;
+    double j_lo = lo0 > -jm ? lo0 : -jm;
+    double j_hi = hi0 < jm ? hi0 : jm;
+    if (j_hi < j_lo) j_lo = j_hi = a > 0.0 ? -jm : jm;
+    /* _speed_jerk(v, a, dt) */
+    const double h = 0.5 * dt;
+    const double c = v + a * h - L.v_max;
+    const double root = sqrt(4.0 * h * h + 2.0 * fabs(c) / jm);
+    const double a_next = c <= 0.0 ? jm * (root - 2.0 * h) : jm * (2.0 * h - root);
+    const double speed_jerk = (a_next - a) / dt;
+    const double m = speed_jerk < j_hi ? speed_jerk : j_hi;   /* min(j_hi, ...) */
+    const double j_top = m > j_lo ? m : j_lo;                   /* max(j_lo, ...) */
+    int arrived = 0, fits;
+    double out[3];
+    if (leg_fits(&L, v, a, j_top, dt, &fits) < 0) Py_RETURN_NONE;
+    if (fits) {
+        const_jerk(s, v, a, j_top, dt, out);
+    } else {
+        int fits_lo = 0, beyond = 0;
+        double stop = 0.0;
+        if (leg_fits(&L, v, a, j_lo, dt, &fits_lo) < 0) Py_RETURN_NONE;
+        if (fits_lo) {
+            if (stop_distance(v, a, am, jm, &stop) < 0) Py_RETURN_NONE;
+            beyond = L.length - s - stop > 1e-9;
+        }
+        if (fits_lo && beyond) {   /* the step that starts braking: land on the boundary */
+            double lo = j_lo, hi = j_top;
+            while (hi - lo > 1e-9 * jm) {
+                const double mid = 0.5 * (lo + hi);
+                if (leg_fits(&L, v, a, mid, dt, &fits) < 0) Py_RETURN_NONE;
+                if (fits) {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            const_jerk(s, v, a, lo, dt, out);
+        } else {                   /* on the boundary (or past it): brake by the plan */
+            double phases[MAX_PHASES][2];
+            const int n = brake_plan(v, a, am, jm, phases);
+            if (n < 0) Py_RETURN_NONE;
+            arrived = follow(s, v, a, phases, n, dt, out);
+        }
+    }
+    s = out[0];
+    v = out[1];
+    a = out[2];
+    if (arrived || s >= L.length || v <= 0.0) {
+        s = L.length;
+        v = 0.0;
+        a = 0.0;
+    }
+    return Py_BuildValue("(ddd)", s, v, a);
+}
+
 static PyMethodDef module_methods[] = {
+    {"leg_advance", (PyCFunction)(void (*)(void))py_leg_advance, METH_FASTCALL,
+     "leg_advance(s, v, a, length, v_max, accel, jerk, dt) -> (s, v, a) or None\n\n"
+     "StraightLeg.advance(dt) in C for a leg at (s, v, a) (None: the Python advances; see the source)."},
     {"position_update", (PyCFunction)(void (*)(void))py_position_update, METH_FASTCALL,
      "position_update(pc, ref, pos, vel, acc, dt, integrate) -> (roll, pitch, thrust) or None\n\n"
      "PositionController.update(ref, pos, vel, acc, dt, integrate=integrate) on pc, in C (None, nothing\n"

@@ -88,8 +88,8 @@ class FlightController:
         self._fast_law_object: object | None = None   # the AttitudeLaw whose rotor_speeds _fast_law is
         self.position_control = PositionController(self.cfg.position_gains, self.cfg.limits, model.mass,
                                                    model.gravity, model.drag)
-        self.use_fastpath = True   # False: the attitude and position laws run in Python only (the reference)
         self.guidance = Guidance(self.cfg.wp_limits, self.cfg.yaw_slew)
+        self.use_fastpath = True   # False: the attitude, position and leg laws run in Python only (the reference)
         self.time = 0.0
         # No estimate until the first attitude tick brings one: nothing healthy, so nothing arms before.
         self.est = NavEstimate(attitude_ok=False, altitude_ok=False, position_ok=False)
@@ -141,14 +141,16 @@ class FlightController:
 
     @property
     def use_fastpath(self) -> bool:
-        """Whether the attitude loop and the position controller use their compiled laws (``vfc._fastpath``,
-        when built); False: the Python laws only, the reference they are checked against."""
+        """Whether the attitude loop, the position controller and the guidance's legs use their compiled
+        laws (``vfc._fastpath``, when built); False: the Python laws only, the reference they are checked
+        against."""
         return self._use_fastpath
 
     @use_fastpath.setter
     def use_fastpath(self, on: bool) -> None:
         self._use_fastpath = on
         self.position_control.use_fastpath = on
+        self.guidance.use_fastpath = on
 
     # --- events -----------------------------------------------------------------------------------------
     def emit(self, severity: Severity, text: str, kind: str = "info", index: int = -1) -> None:

@@ -53,6 +53,7 @@ class Guidance:
 
     def __init__(self, limits: SpeedLimits, yaw_slew: float) -> None:
         self.ref = Reference()
+        self.use_fastpath = True   # False: the legs advance in Python only (the reference)
         self.kind = GuidanceKind.HOLD
         self.leg: StraightLeg | None = None
         self.circle: Circle | None = None
@@ -145,6 +146,7 @@ class Guidance:
         """Advance the reference by ``dt`` seconds."""
         r = self.ref
         if self.kind is GuidanceKind.GOTO and self.leg is not None:
+            self.leg.use_fastpath = self.use_fastpath
             self.leg.advance(dt)
             self.leg.reference(r)
         elif self.kind is GuidanceKind.CIRCLE and self.circle is not None:

@@ -245,3 +245,52 @@ def test_jounce_profile_rejects_bad_parameters(kw: dict, field: str):
     args = {"a": 1.0, "b": 0.5, "c": 2.0, **kw}
     with pytest.raises(ValueError, match=rf"jounce_profile: {field} must be .* got {kw[field]}"):
         jounce_profile(**args)
+
+
+# --- the compiled leg step (vfc._fastpath.leg_advance) ------------------------------------------------------
+def test_compiled_leg_step_is_the_python_step_exactly():
+    """300 random legs (length, direction, limits, entry speed, step) flown to the end, each step by the C
+    and by the Python on two equal legs, the limits lowered mid-leg on some (the over-limit branches): every
+    step's (s, v, a) is equal (==, no tolerance), and the legs arrive."""
+    from vfc.control import trajectory
+
+    if trajectory._c is None:
+        pytest.skip("vfc._fastpath is not built")
+    rng = np.random.default_rng(15)
+    steps = braked = 0
+    for n in range(300):
+        end = tuple(float(v) for v in rng.normal(0, 40, 3))
+        limits = SpeedLimits(horizontal=float(rng.uniform(1, 15)), up=float(rng.uniform(0.5, 5)),
+                             down=float(rng.uniform(0.5, 3)), accel=float(rng.uniform(0.5, 6)),
+                             jerk=float(rng.uniform(0.5, 20)))
+        speed = float(rng.uniform(0, 8)) if n % 2 else 0.0
+        fast, slow = (StraightLeg((0.0, 0.0, 0.0), end, limits, speed) for _ in range(2))
+        slow.use_fastpath = False
+        dt = float(rng.choice([0.02, 0.0025, rng.uniform(0.001, 0.1)]))
+        lower_at = int(rng.integers(5, 200)) if n % 3 == 0 else -1
+        k = 0
+        while not slow.done and k < 100_000:
+            if k == lower_at:
+                lower = SpeedLimits(limits.horizontal / 3, limits.up / 3, limits.down / 3, limits.accel / 4,
+                                    limits.jerk / 2)
+                fast.set_limits(lower)
+                slow.set_limits(lower)
+            fast.advance(dt)
+            slow.advance(dt)
+            assert (fast.s, fast.v, fast.a) == (slow.s, slow.v, slow.a), (n, k)
+            braked += slow.a < 0.0
+            k += 1
+        assert slow.done and fast.done, n
+        steps += k
+    assert steps > 10_000 and braked > 1000
+
+
+def test_compiled_leg_step_declines_what_it_cannot_take():
+    """A non-finite state: the C returns None (the Python then steps as it always did)."""
+    from vfc.control import trajectory
+
+    if trajectory._c is None:
+        pytest.skip("vfc._fastpath is not built")
+    assert trajectory._c.leg_advance(0.0, math.nan, 0.0, 10.0, 5.0, 2.5, 5.0, 0.02) is None
+    assert trajectory._c.leg_advance(0.0, 1.0, 0.0, math.inf, 5.0, 2.5, 5.0, 0.02) is None
+    assert trajectory._c.leg_advance(0.0, 1.0, 0.0, 10.0, 5.0, 2.5, 5.0, 0.02) is not None

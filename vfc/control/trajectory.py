@@ -15,10 +15,17 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from types import ModuleType
 
 import numpy as np
 
 from vfc.control.position import Reference
+
+_c: ModuleType | None
+try:  # the compiled leg step is optional (vfc._fastpath, built by setup.py when a C compiler is present)
+    from vfc import _fastpath as _c
+except ImportError:  # pragma: no cover - exercised on machines without a compiler
+    _c = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -96,6 +103,8 @@ class StraightLeg:
     L / v_max + v_max / accel + accel / jerk to within a step.
     """
 
+    use_fastpath = True   # False (on a leg, or its Guidance's): ``advance`` runs the Python only (the reference)
+
     def __init__(self, start: tuple[float, float, float], end: tuple[float, float, float],
                  limits: SpeedLimits, initial_speed: float = 0.0) -> None:
         self.start = start
@@ -160,12 +169,21 @@ class StraightLeg:
         keeps the speed limit (``_speed_jerk``) and after which the hardest stop still fits before the end
         (found by bisection on the step that starts braking). Once on that boundary: follow the stop plan
         itself, which switches phase mid-step where it must, and so arrives at rest exactly at the end.
+
+        With ``vfc._fastpath`` built and ``use_fastpath``, the same step in C in the same operation order
+        (``leg_advance``: the same numbers, tests/unit/test_trajectory.py); it declines (the Python below
+        runs) for a number that is not finite.
         """
         if not dt > 0.0:
             raise ValueError(f"leg time step dt must be > 0 s, got {dt}")
         if self.done:
             return
         am, jm = self.limits.accel, self.limits.jerk
+        if _c is not None and self.use_fastpath:
+            out = _c.leg_advance(self.s, self.v, self.a, self.length, self.v_max, am, jm, dt)
+            if out is not None:
+                self.s, self.v, self.a = out
+                return
         s, v, a = self.s, self.v, self.a
         j_lo, j_hi = max(-jm, (-am - a) / dt), min(jm, (am - a) / dt)
         if j_hi < j_lo:                  # |a| above a limit just lowered: bring it back at full jerk
