@@ -25,7 +25,8 @@ VENV = ROOT / ".venv"
 STAMP = VENV / ".dev-stamp"
 BIN = VENV / ("Scripts" if os.name == "nt" else "bin")
 INSTALL_INPUTS = ("pyproject.toml", "setup.py", "sim/_kernel.c", "sim/_kernel_api.h", "vfc/_fastpath.c",
-                  "vfc/_fastpath_api.h", "vfc/_estimator.c", "vfc/_estimator_api.h", "vfc/sitl/_tick.c")
+                  "vfc/_fastpath_api.h", "vfc/_estimator.c", "vfc/_estimator_api.h", "vfc/_pymath.h",
+                  "vfc/sitl/_tick.c")
 
 
 def _fingerprint(extra: str) -> str:

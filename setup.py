@@ -16,12 +16,12 @@ setup(
     ext_modules=[
         Extension("sim._kernel", sources=["sim/_kernel.c"], depends=["sim/_kernel_api.h"],
                   extra_compile_args=CFLAGS, optional=True),
-        Extension("vfc._fastpath", sources=["vfc/_fastpath.c"], depends=["vfc/_fastpath_api.h"],
+        Extension("vfc._fastpath", sources=["vfc/_fastpath.c"], depends=["vfc/_fastpath_api.h", "vfc/_pymath.h"],
                   extra_compile_args=CFLAGS, optional=True),
-        Extension("vfc._estimator", sources=["vfc/_estimator.c"], depends=["vfc/_estimator_api.h"],
+        Extension("vfc._estimator", sources=["vfc/_estimator.c"], depends=["vfc/_estimator_api.h", "vfc/_pymath.h"],
                   extra_compile_args=CFLAGS, optional=True),
         Extension("vfc.sitl._tick", sources=["vfc/sitl/_tick.c"], include_dirs=["sim", "vfc"],
-                  depends=["sim/_kernel_api.h", "vfc/_fastpath_api.h", "vfc/_estimator_api.h"],
+                  depends=["sim/_kernel_api.h", "vfc/_fastpath_api.h", "vfc/_estimator_api.h", "vfc/_pymath.h"],
                   extra_compile_args=CFLAGS, optional=True),
     ]
 )

@@ -48,6 +48,7 @@
 #include <math.h>
 
 #include "_estimator_api.h"
+#include "_pymath.h"
 
 /* Attribute names, interned once at import. */
 enum {
@@ -535,34 +536,16 @@ static PyObject *py_imu_step(PyObject *module, PyObject *const *args, Py_ssize_t
     return tuple3(fw[0], fw[1], az);
 }
 
-/* Python's math.atan2 (CPython m_atan2): C99's atan2 except for its NaN and infinity conventions. */
-static double py_atan2(double y, double x)
-{
-    if (isnan(x) || isnan(y)) return Py_NAN;
-    if (isinf(y)) {
-        if (isinf(x)) {
-            if (copysign(1., x) == 1.) return copysign(0.25 * Py_MATH_PI, y);
-            return copysign(0.75 * Py_MATH_PI, y);
-        }
-        return copysign(0.5 * Py_MATH_PI, y);
-    }
-    if (isinf(x) || y == 0.) {
-        if (copysign(1., x) == 1.) return copysign(0., y);
-        return copysign(Py_MATH_PI, y);
-    }
-    return atan2(y, x);
-}
-
 /* sim.rotation.euler_from_quat of (w, x, y, z). */
 static PyObject *euler_tuple(double w, double x, double y, double z)
 {
-    const double roll = py_atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y));
+    const double roll = pymath_atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y));
     const double sinp = 2.0 * (w * y - z * x);
     /* max(-1.0, min(1.0, sinp)) as Python's min and max pick (a NaN compares false). */
     double clipped = sinp < 1.0 ? sinp : 1.0;
     clipped = clipped > -1.0 ? clipped : -1.0;
     const double pitch = asin(clipped);
-    const double yaw = py_atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z));
+    const double yaw = pymath_atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z));
     return tuple3(roll, pitch, yaw);
 }
 
@@ -622,24 +605,6 @@ static PyObject *py_estimate_vectors(PyObject *module, PyObject *const *args, Py
  * see py_update.
  */
 
-/* Python's float % (CPython's float_rem) for a non-zero w. */
-static double py_mod(double v, double w)
-{
-    double mod = fmod(v, w);
-    if (mod) {
-        if ((w < 0) != (mod < 0)) mod += w;
-    } else {
-        mod = copysign(0.0, w);
-    }
-    return mod;
-}
-
-/* sim.rotation.wrap_pi */
-static double wrap_pi(double angle)
-{
-    return py_mod(angle + Py_MATH_PI, 2.0 * Py_MATH_PI) - Py_MATH_PI;
-}
-
 /* AttitudeFilter.mag_update(field) with field_angle and sim.rotation.rotation_matrix, line by line. */
 static int mag_update(PyObject *att, PyObject *field_seq)
 {
@@ -654,7 +619,7 @@ static int mag_update(PyObject *att, PyObject *field_seq)
     const double r10 = 2.0 * (x * y + w * z), r11 = 1.0 - 2.0 * (x * x + z * z), r12 = 2.0 * (y * z - w * x);
     const double wx = r00 * m[0] + r01 * m[1] + r02 * m[2];
     const double wy = r10 * m[0] + r11 * m[1] + r12 * m[2];
-    const double err = wx * wx + wy * wy <= 1e-18 ? 0.0 : wrap_pi(mag_angle - py_atan2(wy, wx));
+    const double err = wx * wx + wy * wy <= 1e-18 ? 0.0 : pymath_wrap_pi(mag_angle - pymath_atan2(wy, wx));
     return set_d(att, L, A_YAW_ERR, mag_weight * err);
 }
 

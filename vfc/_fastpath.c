@@ -37,6 +37,7 @@
 #include <math.h>
 
 #include "_fastpath_api.h"
+#include "_pymath.h"
 
 typedef struct {
     PyObject_HEAD
@@ -49,24 +50,6 @@ typedef struct {
 /* ---------------------------------------------------------------------------------------------------------
  * The laws (mirror vfc/control/attitude.py and Allocator.allocate line by line).
  */
-
-/* Python's float a % b (CPython float_rem): the remainder takes the sign of b. */
-static inline double python_mod(double a, double b)
-{
-    double mod = fmod(a, b);
-    if (mod) {
-        if ((b < 0) != (mod < 0)) mod += b;
-    } else {
-        mod = copysign(0.0, b);
-    }
-    return mod;
-}
-
-/* sim.rotation.wrap_pi: (angle + pi) % (2 pi) - pi. */
-static inline double wrap_pi(double angle)
-{
-    return python_mod(angle + Py_MATH_PI, 2.0 * Py_MATH_PI) - Py_MATH_PI;
-}
 
 /* euler_rates + attitude_torques + the unsaturated Allocator.allocate. target = (roll, pitch, yaw, yaw_rate,
  * thrust). Writes the rotor speeds and returns 1, or returns 0 when the allocation would saturate. */
@@ -86,7 +69,7 @@ static int law_eval(const LawObject *L, const double *euler, const double *nu, c
     /* attitude_torques with target_rates = (0, 0, yaw_rate), eq. (23) */
     const double e_roll = target[0] - euler[0];
     const double e_pitch = target[1] - euler[1];
-    const double e_yaw = wrap_pi(target[2] - euler[2]);
+    const double e_yaw = pymath_wrap_pi(target[2] - euler[2]);
     const double tau_x = (L->kd[0] * (0.0 - rate0) + L->kp[0] * e_roll) * L->inertia[0];
     const double tau_y = (L->kd[1] * (0.0 - rate1) + L->kp[1] * e_pitch) * L->inertia[1];
     const double tau_z = (L->kd[2] * (target[3] - rate2) + L->kp[2] * e_yaw) * L->inertia[2];
@@ -321,13 +304,6 @@ static int pattr_vector(PyObject *obj, int which, Py_ssize_t n, double *out)
     return rc;
 }
 
-/* Python's math.atan2 (CPython m_atan2) for finite arguments is libm's atan2 but at y == 0. */
-static double py_atan2_finite(double y, double x)
-{
-    if (y == 0.) return copysign(1., x) == 1. ? copysign(0., y) : copysign(Py_MATH_PI, y);
-    return atan2(y, x);
-}
-
 /* position_update(pc, ref, pos, vel, acc, dt, integrate) -> (roll, pitch, thrust) or None
  *
  * PositionController.update(ref, pos, vel, acc, dt, integrate=integrate) on the PositionController pc,
@@ -433,7 +409,7 @@ static PyObject *py_position_update(PyObject *module, PyObject *const *args, Py_
     arg = arg < 1.0 ? arg : 1.0;     /* min(1.0, ...) */
     arg = arg > -1.0 ? arg : -1.0;   /* max(-1.0, ...) */
     const double roll = asin(arg);
-    const double pitch = py_atan2_finite(d[0] * cy + d[1] * sy, dzg);
+    const double pitch = pymath_atan2(d[0] * cy + d[1] * sy, dzg);
     const double sf = libm_sin(roll), cf = libm_cos(roll);
     const double st = libm_sin(pitch), ct = libm_cos(pitch);
     double thrust = mass * (d[0] * (st * cy * cf + sy * sf) + d[1] * (st * sy * cf - cy * sf) + dzg * ct * cf);

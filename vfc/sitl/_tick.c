@@ -41,6 +41,7 @@
 #include "_estimator_api.h"
 #include "_fastpath_api.h"
 #include "_kernel_api.h"
+#include "_pymath.h"
 
 static const SimKernelAPI *kernel_api;
 static const VfcEstimatorAPI *estimator_api;
@@ -319,36 +320,6 @@ static PyObject *baro_sample(PyObject *kernel, PyObject *baro, PyObject *t, PyOb
     return make_record(cls, items, 4);
 }
 
-/* Python's float a % b (CPython float_rem). */
-static double python_mod(double a, double b)
-{
-    double mod = fmod(a, b);
-    if (mod) {
-        if ((b < 0) != (mod < 0)) mod += b;
-    } else {
-        mod = copysign(0.0, b);
-    }
-    return mod;
-}
-
-/* Python's math.atan2 (CPython m_atan2): C99's atan2 except for its NaN and infinity conventions. */
-static double py_atan2(double y, double x)
-{
-    if (isnan(x) || isnan(y)) return Py_NAN;
-    if (isinf(y)) {
-        if (isinf(x)) {
-            if (copysign(1., x) == 1.) return copysign(0.25 * Py_MATH_PI, y);
-            return copysign(0.75 * Py_MATH_PI, y);
-        }
-        return copysign(0.5 * Py_MATH_PI, y);
-    }
-    if (isinf(x) || y == 0.) {
-        if (copysign(1., x) == 1.) return copysign(0., y);
-        return copysign(Py_MATH_PI, y);
-    }
-    return atan2(y, x);
-}
-
 /* Magnetometer.sample(quad, t) with sim.rotation's rotation_matrix and euler_from_quat, line by line, as a
  * MagSample of cls. */
 static PyObject *mag_sample(PyObject *kernel, PyObject *mag, PyObject *t, PyObject *cls)
@@ -378,9 +349,9 @@ static PyObject *mag_sample(PyObject *kernel, PyObject *mag, PyObject *t, PyObje
     if (rc) return NULL;
     const double wx = R[0][0] * m[0] + R[0][1] * m[1] + R[0][2] * m[2];
     const double wy = R[1][0] * m[0] + R[1][1] * m[1] + R[1][2] * m[2];
-    const double yaw_q = py_atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z));   /* euler_from_quat(q)[2] */
-    const double yaw = yaw_q + field_angle - py_atan2(wy, wx);
-    PyObject *items[3] = {Py_NewRef(t), float_tuple(m, 3), PyFloat_FromDouble(python_mod(0.5 * Py_MATH_PI - yaw,
+    const double yaw_q = pymath_atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z));   /* euler_from_quat(q)[2] */
+    const double yaw = yaw_q + field_angle - pymath_atan2(wy, wx);
+    PyObject *items[3] = {Py_NewRef(t), float_tuple(m, 3), PyFloat_FromDouble(pymath_mod(0.5 * Py_MATH_PI - yaw,
                                                                                           2.0 * Py_MATH_PI))};
     return make_record(cls, items, 3);
 }
