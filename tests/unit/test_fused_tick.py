@@ -1,13 +1,14 @@
 """The fused controller tick ``vfc.sitl._tick`` flies exactly the flight of the Python path.
 
-``Simulation.step`` takes a tick with an IMU sample in one C call (the IMU, barometer and magnetometer
+``Simulation.step`` takes a tick with an IMU sample in one C call (the IMU, barometer, GPS and magnetometer
 samples, the estimator's update and, when the attitude loop is the first task due, the compiled attitude law:
 vfc/sitl/_tick.c; the other tasks after it in Python); ``use_fused_tick = False`` runs every tick in Python.
 The reference here is the all-Python vehicle (``use_fused_tick``, ``Estimator.use_fastpath`` and
 ``FlightController.use_fastpath`` all off; the C physics kernel in both, as the fused tick needs it). Every
 tick's physics state, estimate, rotor commands, sensor samples and readings are compared with ``==`` (no
 tolerance), over flights that take every branch: GPS and barometer outages (the estimator's Python ticks), a
-magnetometer switched off, gusts, PX4's policy task, ideal sensors, and a task added at the controller rate.
+magnetometer switched off, gusts, PX4's policy task, ideal sensors, sensors reconfigured (a GPS lock time),
+and a task added at the controller rate.
 
 The equivalence tests skip when the extension is not built; ``test_fused_tick_is_built_when_a_compiler_
 exists`` fails instead of skipping when a C compiler is on the PATH, so a broken build cannot hide.
@@ -15,6 +16,7 @@ exists`` fails instead of skipping when a C compiler is on the PATH, so a broken
 
 from __future__ import annotations
 
+import dataclasses
 import shutil
 from collections.abc import Callable
 
@@ -126,6 +128,20 @@ def test_fused_px4_flight_is_the_python_flight() -> None:
     """A PX4 vehicle: its policy task runs first on the navigation ticks, which the fused tick leaves to the
     scheduler (the attitude law in Python on those)."""
     _assert_same(SimConfig(seed=2, flavour=Flavour.PX4), _takeoff, min_fused=0.95)
+
+
+@needs_c
+def test_reconfigured_sensors_keep_the_flight() -> None:
+    """Sensors reconfigured before the flight (a GPS at 5 Hz with a 4 s lock time, a magnetometer at 100 Hz):
+    the fused tick's plan follows the new rates, the ticks before the first fix are the Python's, and the
+    flight stays the same."""
+    def script(sim: Simulation) -> None:
+        c = sim.sensor_config
+        sim.sensors.reconfigure(dataclasses.replace(c, gps=dataclasses.replace(c.gps, rate=5.0, lock_time=4.0),
+                                                    mag=dataclasses.replace(c.mag, rate=100.0)))
+        _takeoff(sim)
+
+    _assert_same(SimConfig(seed=5), script, min_fused=0.9)
 
 
 @needs_c

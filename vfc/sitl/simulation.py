@@ -9,7 +9,7 @@ Observers (the MAVLink bridge, the log recorder) are called after each tick. Sam
 give the same flight, bit for bit.
 
 With the compiled extensions built, a tick with an IMU sample (every tick at the default rates) takes its
-sensor samples but the GPS's and the estimator's update in one C call (``vfc.sitl._tick``), and when the
+sensor samples and the estimator's update in one C call (``vfc.sitl._tick``), and when the
 attitude loop is its first task (every tick of an ArduPilot vehicle) the compiled attitude law in the same
 call, instead of the Python around them; the numbers are the same (``use_fused_tick`` False: every tick
 runs the Python path, the reference).
@@ -24,7 +24,7 @@ from types import ModuleType
 
 import numpy as np
 
-from sim import Environment, Quadcopter, WindModel, airframes
+from sim import Environment, Quadcopter, WindModel, airframes, geodesy
 from sim import sensors as _sensors
 from sim.airframes import STANDARD_GRAVITY
 from sim.battery import Battery, BatteryConfig, HoverEndurance
@@ -46,10 +46,11 @@ try:  # the fused tick is optional (built by setup.py when a C compiler is prese
     from vfc.sitl import _tick as _ctick
 except ImportError:  # pragma: no cover - exercised on machines without a compiler
     _ctick = None
-if _ctick is not None:   # the barometer's ISA, from the module that defines it
+if _ctick is not None:   # the barometer's ISA and the GPS's WGS-84, from the modules that define them
     _ctick.constants(_sensors.ISA_SEA_LEVEL_PRESSURE, _sensors.ISA_SEA_LEVEL_TEMPERATURE, _sensors.ISA_LAPSE_RATE,
-                     _sensors.ISA_TROPOPAUSE, _sensors._ISA_EXP, _sensors._ISA_P11, _sensors._ISA_H_STRAT)
-_FUSED_CLASSES = (SensorReadings, ImuSample, BaroSample, MagSample, NavEstimate)
+                     _sensors.ISA_TROPOPAUSE, _sensors._ISA_EXP, _sensors._ISA_P11, _sensors._ISA_H_STRAT,
+                     geodesy.WGS84_A, geodesy.WGS84_B, geodesy.WGS84_E2, geodesy.WGS84_EP2, GpsFix.FIX_3D)
+_FUSED_CLASSES = (SensorReadings, ImuSample, BaroSample, GpsSample, MagSample, NavEstimate)
 # A controller tick in the fused plan: the tasks after the attitude loop (None: it is not the first task),
 # whether the barometer, the GPS and the magnetometer are due.
 _FusedEntry = tuple[tuple[Callable[[int], None], ...] | None, bool, bool, bool]
@@ -254,8 +255,8 @@ class Simulation:
         quad.step(fc.rotor_commands, self.ctrl_dt)
 
     def _fused_step(self, tick: int) -> bool:
-        """``_python_step`` for a tick with an IMU sample: its sensor samples but the GPS's and the estimator's
-        update (and, when the attitude loop is the first task due, the compiled attitude law) in one C call
+        """``_python_step`` for a tick with an IMU sample: its sensor samples and the estimator's update (and,
+        when the attitude loop is the first task due, the compiled attitude law) in one C call
         (``vfc.sitl._tick``), the other tasks in Python; False, having done nothing, for a tick it does not
         take."""
         if _ctick is None:
@@ -272,12 +273,16 @@ class Simulation:
         after_attitude, baro_due, gps_due, mag_due = entry
         t = tick / self.base_rate
         baro = sensors.baro if baro_due and sensors.baro.enabled else None
+        gps_sensor = sensors.gps if gps_due and sensors.gps.enabled else None
         mag = sensors.mag if mag_due and sensors.mag.enabled else None
-        gps = sensors.gps.sample(quad, t) if gps_due else None   # the GPS in Python (None when disabled)
         law = fc.compiled_attitude_law() if after_attitude is not None else None
         dt = self.ctrl_dt
-        readings, est, commands = _ctick.imu_tick(quad.kernel, sensors.imu, baro, gps, mag, tick, t, estimator, dt,
-                                                  law, fc.target, _FUSED_CLASSES)
+        done = _ctick.imu_tick(quad.kernel, sensors.imu, baro, gps_sensor, mag, tick, t, estimator, dt, law,
+                               fc.target, _FUSED_CLASSES)
+        if done is None:   # a GPS sample the C leaves to the Python (before the first fix, a new noise block)
+            return False
+        readings, est, commands = done
+        gps = readings.gps
         self.readings = readings
         self.last_imu = readings.imu
         if baro is not None:
