@@ -18,6 +18,9 @@
  *   attitude kinematics              q' = q (x) (0, nu) / 2
  *   motors (not in the papers)       w_i' = (clamp(w_cmd_i) - w_i) / tau_motor
  *
+ * The module also has battery_step(battery, rotor_speeds, torque_coefficient, dt): sim.battery's Battery.step
+ * past its argument checks in the same way (tests/unit/test_battery.py holds it to the Python's with ==).
+ *
  * Builds against CPython 3.10-3.13 (limited to API present in all four).
  */
 #define PY_SSIZE_T_CLEAN
@@ -509,6 +512,134 @@ static PyTypeObject KernelType = {
 };
 
 /* ---------------------------------------------------------------------------------------------------------
+ * Battery.step (sim/battery.py) past its argument checks, line by line.
+ */
+
+enum { B_CONFIG, B_EFFICIENCY, B_INTERNAL_RESISTANCE, B_EXTRA_RESISTANCE, B_INITIAL_DRAWN, B_CONSUMED, B_CAPACITY,
+       B_CAPACITY_SCALE, B_CELLS, B_CELL_CURVE, B_AVIONICS_CURRENT, B_CURRENT, B_COUNT };
+static const char *const bname_text[B_COUNT] = {
+    "config", "efficiency", "internal_resistance", "_extra_resistance", "_initial_drawn_mah", "_consumed_mah",
+    "capacity_mah", "_capacity_scale", "cells", "cell_curve", "avionics_current", "_current",
+};
+static PyObject *bname[B_COUNT];
+
+static int battr(PyObject *obj, int which, double *out)
+{
+    PyObject *o = PyObject_GetAttr(obj, bname[which]);
+    if (o == NULL) return -1;
+    int rc = as_double(o, "battery_step", bname_text[which], out);
+    Py_DECREF(o);
+    return rc;
+}
+
+/* battery_step(battery, rotor_speeds, torque_coefficient, dt) -> True or None
+ *
+ * Battery.step(rotor_speeds, torque_coefficient, dt) on battery after its checks of dt and
+ * torque_coefficient: the current and the charge drawn written as the Python writes them (abs(w) ** 3 as
+ * float ** takes it, libm's pow; cell_voltage's interpolation). None, having changed nothing, when a number
+ * on the way is not finite, a division would be by zero or the cell curve is not a tuple of 2 or more
+ * numbers (the Python then steps and raises or carries it as it does). */
+static PyObject *py_battery_step(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+{
+    if (nargs != 4) {
+        PyErr_Format(PyExc_TypeError, "battery_step() takes 4 arguments (battery, rotor_speeds, "
+                     "torque_coefficient, dt), %zd given", nargs);
+        return NULL;
+    }
+    PyObject *bat = args[0];
+    double tc, dt, eff, r_int, r_extra, initial, consumed, capacity, scale, cells, avionics;
+    if (as_double(args[2], "battery_step", "torque_coefficient", &tc) < 0
+        || as_double(args[3], "battery_step", "dt", &dt) < 0) {
+        return NULL;
+    }
+    PyObject *speeds = PySequence_Fast(args[1], "battery_step(): rotor_speeds must be a sequence");
+    if (speeds == NULL) return NULL;
+    double cube_sum = 0.0;
+    int finite = 1;
+    for (Py_ssize_t i = 0; i < PySequence_Fast_GET_SIZE(speeds); i++) {
+        double w;
+        if (as_double(PySequence_Fast_GET_ITEM(speeds, i), "battery_step", "rotor speed", &w) < 0) {
+            Py_DECREF(speeds);
+            return NULL;
+        }
+        const double cube = pow(fabs(w), 3.0);   /* abs(w) ** 3 */
+        finite = finite && isfinite(cube);
+        cube_sum += cube;
+    }
+    Py_DECREF(speeds);
+    PyObject *config = PyObject_GetAttr(bat, bname[B_CONFIG]);
+    if (config == NULL) return NULL;
+    PyObject *curve = NULL, *result = NULL;
+    if (battr(config, B_EFFICIENCY, &eff) < 0 || battr(config, B_INTERNAL_RESISTANCE, &r_int) < 0
+        || battr(bat, B_EXTRA_RESISTANCE, &r_extra) < 0 || battr(bat, B_INITIAL_DRAWN, &initial) < 0
+        || battr(bat, B_CONSUMED, &consumed) < 0 || battr(config, B_CAPACITY, &capacity) < 0
+        || battr(bat, B_CAPACITY_SCALE, &scale) < 0 || battr(config, B_CELLS, &cells) < 0
+        || battr(config, B_AVIONICS_CURRENT, &avionics) < 0
+        || (curve = PyObject_GetAttr(config, bname[B_CELL_CURVE])) == NULL) {
+        goto done;
+    }
+    const Py_ssize_t points = PyTuple_Check(curve) ? PyTuple_GET_SIZE(curve) : 0;
+    if (!finite || points < 2 || eff == 0.0 || capacity * scale == 0.0) {   /* the Python's */
+        result = Py_NewRef(Py_None);
+        goto done;
+    }
+    const double power = tc * cube_sum / eff;
+    const double r = r_int + r_extra;
+    const double drawn = (initial + consumed) / (capacity * scale);
+    double soc = 0.0 > 1.0 - drawn ? 0.0 : 1.0 - drawn;   /* max(1.0 - drawn, 0.0) */
+    soc = 1.0 < soc ? 1.0 : soc;                            /* min(..., 1.0) */
+    /* cell_voltage(curve, soc) */
+    double clipped = 0.0 > soc ? 0.0 : soc;
+    clipped = 1.0 < clipped ? 1.0 : clipped;
+    const double x = clipped * (double)(points - 1);
+    if (!isfinite(x)) {
+        result = Py_NewRef(Py_None);
+        goto done;
+    }
+    Py_ssize_t i = (Py_ssize_t)x;   /* int(x) of a number in [0, points - 1] */
+    if (i > points - 2) i = points - 2;
+    double c0, c1;
+    if (as_double(PyTuple_GET_ITEM(curve, i), "battery_step", "cell_curve", &c0) < 0
+        || as_double(PyTuple_GET_ITEM(curve, i + 1), "battery_step", "cell_curve", &c1) < 0) {
+        goto done;
+    }
+    const double cell = c0 + (x - (double)i) * (c1 - c0);
+    const double v_src = cells * cell - avionics * r;
+    double motor;
+    if (power <= 0.0 || v_src <= 0.0) {
+        motor = 0.0;
+    } else if (r <= 0.0) {
+        motor = power / v_src;
+    } else {
+        const double disc = v_src * v_src - 4.0 * r * power;
+        motor = disc <= 0.0 ? v_src / (2.0 * r) : (v_src - sqrt(disc)) / (2.0 * r);
+    }
+    const double current = motor + avionics;
+    const double now = consumed + current * dt / 3.6;   /* A s -> mAh */
+    if (!isfinite(current) || !isfinite(now)) {
+        result = Py_NewRef(Py_None);
+        goto done;
+    }
+    PyObject *cur = PyFloat_FromDouble(current), *con = PyFloat_FromDouble(now);
+    const int rc = cur == NULL || con == NULL || PyObject_SetAttr(bat, bname[B_CURRENT], cur) < 0
+                   || PyObject_SetAttr(bat, bname[B_CONSUMED], con) < 0;
+    Py_XDECREF(cur);
+    Py_XDECREF(con);
+    if (!rc) result = Py_NewRef(Py_True);
+done:
+    Py_XDECREF(curve);
+    Py_DECREF(config);
+    return result;
+}
+
+static PyMethodDef kernel_module_methods[] = {
+    {"battery_step", (PyCFunction)(void (*)(void))py_battery_step, METH_FASTCALL,
+     "battery_step(battery, rotor_speeds, torque_coefficient, dt) -> True or None\n\n"
+     "Battery.step in C past its argument checks (None, nothing changed: the Python steps)."},
+    {NULL, NULL, 0, NULL},
+};
+
+/* ---------------------------------------------------------------------------------------------------------
  * The C API for other extensions (sim/_kernel_api.h).
  */
 static void api_step(PyObject *kernel, const double *cmd, long n, double h)
@@ -541,13 +672,17 @@ static int add_capsule(PyObject *m, const char *name, void *pointer, const char 
 static struct PyModuleDef kernel_module = {
     PyModuleDef_HEAD_INIT,
     .m_name = "sim._kernel",
-    .m_doc = "Compiled physics kernel: the RK4 substep loop of sim.dynamics in C.",
+    .m_doc = "Compiled physics kernel: the RK4 substep loop of sim.dynamics in C (and Battery.step's current).",
     .m_size = -1,
+    .m_methods = kernel_module_methods,
 };
 
 PyMODINIT_FUNC PyInit__kernel(void)
 {
     if (PyType_Ready(&KernelType) < 0) return NULL;
+    for (int i = 0; i < B_COUNT; i++) {
+        if (bname[i] == NULL && (bname[i] = PyUnicode_InternFromString(bname_text[i])) == NULL) return NULL;
+    }
     PyObject *m = PyModule_Create(&kernel_module);
     if (m == NULL) return NULL;
     if (PyModule_AddObjectRef(m, "Kernel", (PyObject *)&KernelType) < 0

@@ -32,6 +32,13 @@ import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from types import ModuleType
+
+_ckernel: ModuleType | None
+try:  # the compiled step is optional (sim._kernel, built by setup.py when a C compiler is present)
+    from sim import _kernel as _ckernel
+except ImportError:  # pragma: no cover - exercised on machines without a compiler
+    _ckernel = None
 
 # Resting (open-circuit) voltage of one LiPo cell [V] at 0%, 5%, ..., 100% state of charge.
 LIPO_CELL_CURVE: tuple[float, ...] = (
@@ -129,6 +136,7 @@ class Battery:
         self._consumed_mah = 0.0
         self._current = 0.0
         self._initial_drawn_mah = 0.0   # charge already missing when counting began [mAh]
+        self.use_fastpath = True   # False: ``step`` runs in Python only (the reference)
         self.set_state_of_charge(state_of_charge)
 
     # --- fault injection and set-up ---------------------------------------------------------------------
@@ -170,10 +178,17 @@ class Battery:
         Rotor power sum k_M w^3 [W] (``torque_coefficient`` k_M [N m/(rad/s)^2], Luukkonen eq. (6)) over the
         efficiency is what the ESCs take at the terminals; the avionics add a constant current. The current
         follows from the Rint model (module doc) and is counted into the charge drawn.
+
+        With ``sim._kernel`` built and ``use_fastpath``, the same step in C in the same operation order
+        (``battery_step``: the same numbers, tests/unit/test_battery.py); it declines (the Python below runs)
+        for a number that is not finite.
         """
         if not (0.0 <= dt < math.inf and 0.0 <= torque_coefficient < math.inf):   # the checks' fast test
             _check_finite("dt", dt, low=0.0)
             _check_finite("torque_coefficient", torque_coefficient, low=0.0)
+        if _ckernel is not None and self.use_fastpath and _ckernel.battery_step(self, rotor_speeds,
+                                                                                 torque_coefficient, dt):
+            return
         cube_sum = 0.0
         for w in rotor_speeds:
             cube_sum += abs(w) ** 3

@@ -167,3 +167,51 @@ def test_bad_runtime_input_is_rejected():
         bat.extra_resistance = -1.0
     with pytest.raises(ValueError, match="capacity_scale"):
         bat.capacity_scale = 0.0
+
+
+# --- the compiled step (sim._kernel.battery_step) ---------------------------------------------------------
+def test_compiled_battery_step_is_the_python_step_exactly():
+    """2000 random packs, states of charge, faults, rotor speeds and steps (the sag past the pack's maximum
+    power included): the compiled step's current and charge drawn equal the Python's (==, no tolerance)."""
+    import numpy as np
+
+    from sim import battery
+
+    if battery._ckernel is None:
+        pytest.skip("sim._kernel is not built")
+    rng = np.random.default_rng(15)
+    collapsed = 0
+    for i in range(2000):
+        config = BatteryConfig(cells=int(rng.integers(1, 7)), capacity_mah=float(rng.uniform(100, 20000)),
+                               internal_resistance=float(rng.choice([0.0, rng.uniform(0, 0.5)])),
+                               efficiency=float(rng.uniform(0.3, 1.0)), avionics_current=float(rng.uniform(0, 2)))
+        soc = float(rng.uniform(0, 1))
+        fast, slow = Battery(config, soc), Battery(config, soc)
+        slow.use_fastpath = False
+        extra = float(rng.choice([0.0, 0.3])) if i % 2 else 0.0
+        for b in (fast, slow):
+            b.extra_resistance = extra
+            b.capacity_scale = 0.5 if i % 5 == 0 else 1.0
+        speeds = tuple(float(w) for w in rng.uniform(0, 2500, 4))
+        tc, dt = float(rng.uniform(0, 3e-7)), float(rng.uniform(0, 5))
+        for _ in range(3):
+            assert battery._ckernel.battery_step(fast, speeds, tc, dt) is True
+            fast._current, fast._consumed_mah = slow.current, slow.consumed_mah   # undo: compare via step()
+            fast.step(speeds, tc, dt)
+            slow.step(speeds, tc, dt)
+            assert (fast.current, fast.consumed_mah, fast.voltage) == (slow.current, slow.consumed_mah,
+                                                                        slow.voltage), i
+        collapsed += slow.voltage < 0.55 * config.cells * config.cell_curve[0]
+    assert collapsed > 10   # some packs were driven past their maximum power
+
+
+def test_compiled_battery_step_declines_what_it_cannot_take():
+    """A NaN rotor speed: the compiled step returns None and changes nothing (the Python step then runs)."""
+    from sim import battery
+
+    if battery._ckernel is None:
+        pytest.skip("sim._kernel is not built")
+    bat = Battery(BatteryConfig())
+    before = (bat.current, bat.consumed_mah)
+    assert battery._ckernel.battery_step(bat, (float("nan"), 0.0, 0.0, 0.0), 1e-7, 0.02) is None
+    assert (bat.current, bat.consumed_mah) == before

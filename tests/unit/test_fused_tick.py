@@ -3,12 +3,12 @@
 ``Simulation.step`` takes a tick with an IMU sample in one C call (the IMU, barometer, GPS and magnetometer
 samples, the estimator's update and, when the attitude loop is the first task due, the compiled attitude law:
 vfc/sitl/_tick.c; the other tasks after it in Python); ``use_fused_tick = False`` runs every tick in Python.
-The reference here is the all-Python vehicle (``use_fused_tick``, ``Estimator.use_fastpath`` and
-``FlightController.use_fastpath`` all off; the C physics kernel in both, as the fused tick needs it). Every
-tick's physics state, estimate, rotor commands, sensor samples and readings are compared with ``==`` (no
-tolerance), over flights that take every branch: GPS and barometer outages (the estimator's Python ticks), a
-magnetometer switched off, gusts, PX4's policy task, ideal sensors, sensors reconfigured (a GPS lock time),
-and a task added at the controller rate.
+The reference here is the all-Python vehicle (``use_fused_tick``, ``Estimator.use_fastpath``,
+``FlightController.use_fastpath`` and ``Battery.use_fastpath`` all off; the C physics kernel in both, as the
+fused tick needs it). Every tick's physics state, estimate, rotor commands, sensor samples and readings are
+compared with ``==`` (no tolerance), over flights that take every branch: GPS and barometer outages (the
+estimator's Python ticks), a magnetometer switched off, gusts, PX4's policy task, ideal sensors, sensors
+reconfigured (a GPS lock time), and a task added at the controller rate.
 
 The equivalence tests skip when the extension is not built; ``test_fused_tick_is_built_when_a_compiler_
 exists`` fails instead of skipping when a C compiler is on the PATH, so a broken build cannot hide.
@@ -53,6 +53,7 @@ def _fly(fused: bool, config: SimConfig, script: Callable[[Simulation], None]) -
     sim.use_fused_tick = fused
     sim.estimator.use_fastpath = fused
     sim.fc.use_fastpath = fused
+    sim.battery.use_fastpath = fused
     fused_ticks = [0]
     step = sim._fused_step
 
