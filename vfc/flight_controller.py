@@ -85,7 +85,6 @@ class FlightController:
         self.allocator = Allocator(model)
         self._alloc_version = -1
         self._fast_law: fastpath.AttitudeLaw | None = None
-        self._fast_law_object: object | None = None   # the AttitudeLaw whose rotor_speeds _fast_law is
         self.position_control = PositionController(self.cfg.position_gains, self.cfg.limits, model.mass,
                                                    model.gravity, model.drag)
         self.guidance = Guidance(self.cfg.wp_limits, self.cfg.yaw_slew)
@@ -357,7 +356,6 @@ class FlightController:
             self.allocator.set_limits(self.cfg.spin_min * wmax, wmax)
             self._alloc_version = self.cfg.version
             self._fast_law = fastpath.attitude_law(self.cfg.attitude_gains, self.model.inertia, self.allocator)
-            self._fast_law_object = getattr(self._fast_law, "__self__", None)   # for compiled_attitude_law
         t = self.target
         if self._fast_law is not None and self.use_fastpath:
             # Compiled eq. (4), (23), (24); None when the allocation saturates: the Python laws below do that.
@@ -383,7 +381,9 @@ class FlightController:
         if (not self.armed or (self.landed and not self.taking_off) or not self.use_fastpath
                 or self._alloc_version != self.cfg.version):
             return None
-        return self._fast_law_object
+        # The law object behind the bound rotor_speeds, looked up here rather than kept: a bound built-in
+        # method is atomic to copy.deepcopy (a copied controller shares the immutable law), the object is not.
+        return getattr(self._fast_law, "__self__", None)
 
     def navigation_update(self, time: float) -> None:
         """Navigation loop: mode guidance, position control, land detection, mission progress."""
