@@ -19,6 +19,7 @@ from collections.abc import Callable
 
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
+from mavlink_bridge import framing
 from mavlink_bridge import telemetry as tm
 from mavlink_bridge.commands import CommandHandler, from_int, from_long
 from mavlink_bridge.dialect import ARDUPILOT, Dialect
@@ -96,6 +97,7 @@ class MavlinkBridge:
         self.ftp = FtpServer(self.log_files, self._packed_params if self.dialect.param_file else None, clock)
         self.log_server = LogServer(self.log_files, lambda: self.vehicle.snapshot().armed)
         self.paced: PacedStreams[Peer] = PacedStreams()   # FTP bursts, log data and listings: a few frames per round
+        self.paced.on_start = self._wake
         self.flavour = dialect.flavour(self)   # the dialect's behaviours (flavour.Flavour: ArduPilot's)
         self.commands.handlers.update(self.flavour.command_handlers())
         # Observers of the traffic: tap(direction "in"/"out", peer, message, wire bytes, wall time of the
@@ -115,6 +117,7 @@ class MavlinkBridge:
         self._text_id = 0
         self._next_expiry = float("-inf")
         self._armable = False
+        self._quiet_until = -1   # the tick before which no round is needed between socket reads (``pump``)
         self._attach()
 
     # --- wiring ----------------------------------------------------------------------------------------
@@ -125,6 +128,8 @@ class MavlinkBridge:
 
     def _attach(self) -> None:
         self._tick_rate = self.vehicle.tick_rate   # read by every round
+        self.streams.on_change = self._wake
+        self._wake()
         self.vehicle.add_listener(self._on_event)
         self.vehicle.set_gcs_link_watched()
         self.flavour.attach()
@@ -152,12 +157,15 @@ class MavlinkBridge:
         """Frame ``msg`` for ``peer`` with the peer's next sequence number (each peer is its own MAVLink
         channel, as each ArduPilot channel has its own ``current_tx_seq``: every datagram it receives is the
         next in its sequence, whatever the other peers are sent)."""
-        self.packer.seq = peer.tx_seq
-        peer.tx_seq = (peer.tx_seq + 1) & 0xFF
+        seq = self.packer.seq = peer.tx_seq
+        peer.tx_seq = (seq + 1) & 0xFF
         if self.signing.active:   # signed frames are MAVLink 2 only, whatever the peer spoke
             self.signing.before_pack()
             return msg.pack(self.packer)
-        return msg.pack(self.packer, force_mavlink1=peer.mavlink1)
+        if peer.mavlink1 or not framing.available:
+            return msg.pack(self.packer, force_mavlink1=peer.mavlink1)
+        packer = self.packer   # pymavlink's frame, without its per-frame objects (mavlink_bridge.framing)
+        return framing.frame_v2(msg, seq, packer.srcSystem, packer.srcComponent)
 
     def _emit(self, msg, peer: Peer) -> None:
         data = self._pack(msg, peer)
@@ -241,8 +249,16 @@ class MavlinkBridge:
 
         The sockets are read at most once per ``receive_period`` (default RECEIVE_PERIOD) of wall time (at 100x
         a controller tick takes 25 us of wall time; a message still waits at most a millisecond), or now with
-        ``receive`` (the caller saw a socket readable)."""
+        ``receive`` (the caller saw a socket readable). Between reads a round runs only from the tick something
+        can be due (``_quiet_until``: the next telemetry message, the next armable check; every tick while a
+        transfer, a parameter download or the flavour's own round runs), so most ticks cost one comparison."""
         now = self._now = self.clock()
+        tick = self.vehicle.tick
+        if tick < self._quiet_until and not receive and now - self._last_receive < self.receive_period:
+            return
+        self._round(now, tick, receive)
+
+    def _round(self, now: float, tick: int, receive: bool) -> None:
         if receive or now - self._last_receive >= self.receive_period:
             self._last_receive = now
             for link in self.links:
@@ -258,12 +274,12 @@ class MavlinkBridge:
                 self.vehicle.report(Severity.WARNING, dropped, "signing")
             if self.watch_gcs_link:
                 self._watch_gcs(now)
+        self._quiet_until = -1   # what the round does may start something that runs every round
         self.flavour.pump(now)
         self.params.pump()
         if self.paced:
             self.paced.pump(now, self.send, alive=lambda peer: peer.link.peers.get(peer.address) is peer)
         vehicle = self.vehicle
-        tick = vehicle.tick   # read once a round: the round runs after every controller tick
         if tick % PREARM_CHECK_TICKS == 0:
             armable = not vehicle.prearm_failures()   # cheaper than a snapshot, 40 times a second
             if armable != self._armable:      # tell clients at once, not at the next SYS_STATUS
@@ -280,6 +296,25 @@ class MavlinkBridge:
                 except (ValueError, TypeError, OverflowError, struct.error) as err:
                     self.counters["bad"] += 1
                     log.error("telemetry message %d not sent: %s", msg_id, err)
+        if self._quiet_until < 0:   # nothing asked for the next tick's round (``_wake``): skip to what is due
+            self._quiet_until = self._next_due_tick(tick)
+
+    def _next_due_tick(self, tick: int) -> int:
+        """The first tick after ``tick`` whose round may have work without a socket read: ``tick + 1`` while
+        something runs every round, else the next armable check or telemetry message, whichever comes first."""
+        if self.flavour.every_round or self.params.downloading or self.paced:
+            return tick + 1
+        check = (tick // PREARM_CHECK_TICKS + 1) * PREARM_CHECK_TICKS
+        rate = self._tick_rate
+        earliest = self.streams.earliest_us
+        first = max(tick + 1, int(earliest * rate // 1_000_000) - 1)   # at or before the tick that reaches it
+        while first < check and int(first * 1_000_000 // rate) < earliest:
+            first += 1
+        return min(check, first)
+
+    def _wake(self) -> None:
+        """Run the next round whatever is due (the stream table changed, a message was injected)."""
+        self._quiet_until = -1
 
     def _receive(self, peer: Peer, data: bytes, now: float, verified: bool = False) -> None:
         if peer.parser is None:
@@ -319,6 +354,7 @@ class MavlinkBridge:
         logged run feeds its recorded incoming frames through here, at their recorded ticks; the log holds
         only frames that passed the signature check, so they are not checked again)."""
         self._now = now
+        self._wake()
         self._receive(peer, data, now, verified=True)
 
     def _signature_ok(self, msg, peer: Peer, now: float) -> bool:

@@ -32,6 +32,8 @@ class Flavour:
         bridge: the bridge it behaves for (its vehicle, its senders).
     """
 
+    every_round = False   # ``pump`` has work in every bridge round (ArduPilot's has none: rounds may be skipped)
+
     def __init__(self, bridge: MavlinkBridge) -> None:
         self.bridge = bridge
 
@@ -166,7 +168,8 @@ class Flavour:
         return seq, status.mission_count, state, int(status.mode is Mode.AUTO)
 
     def pump(self, now: float) -> None:
-        """Once per bridge round (wall time ``now``), after the incoming messages."""
+        """Once per bridge round (wall time ``now``), after the incoming messages; a flavour whose ``pump`` has
+        work sets ``every_round`` (the bridge runs a round every tick for it)."""
 
     def send_banner(self, peer) -> None:
         """The firmware banner a PARAM_REQUEST_LIST gets first, to the asking peer (GCS_Param.cpp

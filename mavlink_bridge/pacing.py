@@ -37,6 +37,7 @@ class PacedStreams(Generic[PeerT]):
         self.rate, self.burst = rate, burst
         self._streams: dict[Key, tuple[PeerT, Iterator]] = {}
         self._buckets: dict[PeerT, _Bucket] = {}
+        self.on_start: Callable[[], None] = lambda: None   # called when a transfer starts (the bridge's rounds)
 
     @property
     def round_gap(self) -> float:
@@ -55,6 +56,7 @@ class PacedStreams(Generic[PeerT]):
         """Send ``frames`` to ``peer`` from the next round on (replacing the transfer under ``key``)."""
         self.cancel(key)
         self._streams[key] = (peer, frames)
+        self.on_start()
 
     def cancel(self, key: Key) -> None:
         """Stop the transfer under ``key`` (its iterator is closed)."""

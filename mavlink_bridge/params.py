@@ -194,6 +194,11 @@ class ParamServer:
             return
         self.bridge.broadcast(self.value_message(name, by_index=False))
 
+    @property
+    def downloading(self) -> bool:
+        """Whether a list download runs (``pump`` has PARAM_VALUEs to send)."""
+        return bool(self._downloads)
+
     def pump(self) -> None:
         """Send the next few PARAM_VALUEs of running list downloads (a peer its link has forgotten, expired or
         pushed out, gets no more: there are never more downloads than peers)."""

@@ -102,6 +102,8 @@ def _passed_with(item) -> bool:
 class Px4Flavour(Flavour):
     """PX4's behaviours (see the module docstring)."""
 
+    every_round = True   # ``pump`` tells the vehicle the link's wall clock every round
+
     def __init__(self, bridge: MavlinkBridge) -> None:
         super().__init__(bridge)
         self.requested: tuple[int, Mode] | None = None   # the PX4 mode last entered and the mode flying it

@@ -341,6 +341,7 @@ class StreamTable:
         self.interval_us: dict[int, int] = {}
         self.next_us: dict[int, int] = {}
         self.earliest_us = 0   # no stream is due before it (the bridge skips ``due`` until then: every tick)
+        self.on_change: Callable[[], None] = lambda: None   # called when a rate is set (the bridge's rounds)
         for msg_id, (_, rate) in STREAMS.items():
             self.set_rate(msg_id, rate, now_us=0)
 
@@ -359,6 +360,7 @@ class StreamTable:
         self.interval_us[msg_id] = iv
         self.next_us[msg_id] = now_us
         self.earliest_us = min(self.earliest_us, now_us)
+        self.on_change()
 
     def set_interval(self, msg_id: int, interval_us: int, now_us: int) -> None:
         """SET_MESSAGE_INTERVAL semantics: -1 disables, 0 restores the default, >0 sets the interval."""
@@ -371,6 +373,7 @@ class StreamTable:
             self.interval_us[msg_id] = interval_us
             self.next_us[msg_id] = now_us
             self.earliest_us = min(self.earliest_us, now_us)
+            self.on_change()
 
     def due(self, now_us: int) -> list[int]:
         """Message ids due at ``now_us``; each is rescheduled one interval later (no catch-up bursts)."""
