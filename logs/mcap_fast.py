@@ -92,28 +92,42 @@ class FastWriter(Writer):
 
     def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int, sequence: int = 0):
         """Add one message to the open chunk (mcap's semantics, one pack)."""
+        if self._internals() is None:
+            return super().add_message(channel_id, log_time, data, publish_time, sequence)
+        self.add_messages(((channel_id, data),), log_time, publish_time, sequence)
+        return None
+
+    def add_messages(self, messages, log_time: int, publish_time: int | None = None, sequence: int = 0) -> None:
+        """``add_message`` for each (channel id, data) of ``messages`` in turn, all at ``log_time`` (and
+        ``publish_time``, default ``log_time``): the same records, the shared work done once."""
+        publish = log_time if publish_time is None else publish_time
         parts = self._internals()
         if parts is None or parts[0] is None:
-            return super().add_message(channel_id, log_time, data, publish_time, sequence)
+            for channel_id, data in messages:
+                super().add_message(channel_id, log_time, data, publish, sequence)
+            return
         builder, buf, stats, chunk_size = parts
-        if stats.message_count == 0 or log_time < stats.message_start_time:
-            stats.message_start_time = log_time
-        if log_time > stats.message_end_time:
-            stats.message_end_time = log_time
-        stats.channel_message_counts[channel_id] += 1
-        stats.message_count += 1
-        if builder.num_messages == 0 or log_time < builder.message_start_time:
-            builder.message_start_time = log_time
-        if log_time > builder.message_end_time:
-            builder.message_end_time = log_time
-        index = builder.message_indices.get(channel_id)
-        if not index:
-            index = builder.message_indices[channel_id] = _FastMessageIndex(channel_id=channel_id, records=[])
-        offset = buf.tell()
-        index.records.append((log_time, offset))
-        builder.num_messages += 1
-        buf.write(_HEAD.pack(Opcode.MESSAGE, _HEAD_FIELDS + len(data), channel_id, sequence, log_time, publish_time))
-        buf.write(data)
-        if offset + 9 + _HEAD_FIELDS + len(data) > chunk_size:
-            getattr(self, _FINALIZE_CHUNK)()
-        return None
+        counts, indices = stats.channel_message_counts, builder.message_indices
+        pack = _HEAD.pack
+        for channel_id, data in messages:
+            if stats.message_count == 0 or log_time < stats.message_start_time:
+                stats.message_start_time = log_time
+            if log_time > stats.message_end_time:
+                stats.message_end_time = log_time
+            counts[channel_id] += 1
+            stats.message_count += 1
+            if builder.num_messages == 0 or log_time < builder.message_start_time:
+                builder.message_start_time = log_time
+            if log_time > builder.message_end_time:
+                builder.message_end_time = log_time
+            index = indices.get(channel_id)
+            if not index:
+                index = indices[channel_id] = _FastMessageIndex(channel_id=channel_id, records=[])
+            offset = buf.tell()
+            index.records.append((log_time, offset))
+            builder.num_messages += 1
+            buf.write(pack(Opcode.MESSAGE, _HEAD_FIELDS + len(data), channel_id, sequence, log_time, publish) + data)
+            if offset + 9 + _HEAD_FIELDS + len(data) > chunk_size:
+                getattr(self, _FINALIZE_CHUNK)()
+                builder = getattr(self, _CHUNK_BUILDER)   # the next chunk's buffer
+                buf, indices = builder.record_writer._buffer, builder.message_indices

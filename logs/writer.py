@@ -253,13 +253,14 @@ class FlightLogger:
         if self.error is not None:
             return
         ns = self._time_base + round(t * 1e9)
-        add, chan, counts = self._writer.add_message, self._channel, self.counts
+        chan, counts = self._channel, self.counts
         try:
-            for topic, data in messages:
-                add(chan[topic], ns, data, ns)
-                counts[topic] = counts.get(topic, 0) + 1
+            self._writer.add_messages([(chan[topic], data) for topic, data in messages], ns)
         except OSError as err:
             self._fail(err)
+            return
+        for topic, _data in messages:
+            counts[topic] = counts.get(topic, 0) + 1
 
     def _numeric(self, snap: VehicleSnapshot) -> None:
         """The fast numeric channels: state, estimate, setpoint, motors."""

@@ -45,6 +45,7 @@ STATUSTEXT_LEN = 50
 RECEIVE_PERIOD = 0.001   # s of wall time between socket reads while the loop runs flat out
 PREARM_CHECK_TICKS = 30  # base ticks (25 ms at 1200 Hz) between checks whether armable changed
 MESSAGE_LOG_LIMIT = 10_000
+NEVER = 1 << 62          # a tick no run reaches (the stream table's earliest_us with nothing streamed)
 
 
 def _version_number(text: str) -> int:
@@ -118,6 +119,8 @@ class MavlinkBridge:
         self._next_expiry = float("-inf")
         self._armable = False
         self._quiet_until = -1   # the tick before which no round is needed between socket reads (``pump``)
+        self._stream_tick = (-1, 0)   # (streams.earliest_us, the first tick that reaches it)
+        self._check_only = False      # the tick _quiet_until has nothing due but the armable check
         self._attach()
 
     # --- wiring ----------------------------------------------------------------------------------------
@@ -128,6 +131,7 @@ class MavlinkBridge:
 
     def _attach(self) -> None:
         self._tick_rate = self.vehicle.tick_rate   # read by every round
+        self._stream_tick = (-1, 0)
         self.streams.on_change = self._wake
         self._wake()
         self.vehicle.add_listener(self._on_event)
@@ -254,8 +258,13 @@ class MavlinkBridge:
         transfer, a parameter download or the flavour's own round runs), so most ticks cost one comparison."""
         now = self._now = self.clock()
         tick = self.vehicle.tick
-        if tick < self._quiet_until and not receive and now - self._last_receive < self.receive_period:
-            return
+        if not receive and now - self._last_receive < self.receive_period:
+            if tick < self._quiet_until:
+                return
+            if self._check_only and tick < self._stream_tick[1]:   # nothing but the armable check is due
+                self._check_armable(tick)
+                self._quiet_until = self._next_due_tick(tick)
+                return
         self._round(now, tick, receive)
 
     def _round(self, now: float, tick: int, receive: bool) -> None:
@@ -275,16 +284,13 @@ class MavlinkBridge:
             if self.watch_gcs_link:
                 self._watch_gcs(now)
         self._quiet_until = -1   # what the round does may start something that runs every round
-        self.flavour.pump(now)
-        self.params.pump()
+        if self.flavour.every_round:
+            self.flavour.pump(now)
+        if self.params.downloading:
+            self.params.pump()
         if self.paced:
             self.paced.pump(now, self.send, alive=lambda peer: peer.link.peers.get(peer.address) is peer)
-        vehicle = self.vehicle
-        if tick % PREARM_CHECK_TICKS == 0:
-            armable = not vehicle.prearm_failures()   # cheaper than a snapshot, 40 times a second
-            if armable != self._armable:      # tell clients at once, not at the next SYS_STATUS
-                self._armable = armable
-                self.send_now(mav.MAVLINK_MSG_ID_SYS_STATUS)
+        self._check_armable(tick)
         now_us = int(tick * 1_000_000 // self._tick_rate)   # now_us() of this tick
         streams = self.streams
         due = streams.due(now_us) if now_us >= streams.earliest_us else None
@@ -299,22 +305,35 @@ class MavlinkBridge:
         if self._quiet_until < 0:   # nothing asked for the next tick's round (``_wake``): skip to what is due
             self._quiet_until = self._next_due_tick(tick)
 
+    def _check_armable(self, tick: int) -> None:
+        """Every PREARM_CHECK_TICKS: has the vehicle become armable, or stopped being? Then SYS_STATUS now."""
+        if tick % PREARM_CHECK_TICKS == 0:
+            armable = not self.vehicle.prearm_failures()   # cheaper than a snapshot, 40 times a second
+            if armable != self._armable:      # tell clients at once, not at the next SYS_STATUS
+                self._armable = armable
+                self.send_now(mav.MAVLINK_MSG_ID_SYS_STATUS)
+
     def _next_due_tick(self, tick: int) -> int:
         """The first tick after ``tick`` whose round may have work without a socket read: ``tick + 1`` while
         something runs every round, else the next armable check or telemetry message, whichever comes first."""
+        self._check_only = False
         if self.flavour.every_round or self.params.downloading or self.paced:
             return tick + 1
         check = (tick // PREARM_CHECK_TICKS + 1) * PREARM_CHECK_TICKS
-        rate = self._tick_rate
         earliest = self.streams.earliest_us
-        first = max(tick + 1, int(earliest * rate // 1_000_000) - 1)   # at or before the tick that reaches it
-        while first < check and int(first * 1_000_000 // rate) < earliest:
-            first += 1
-        return min(check, first)
+        if earliest != self._stream_tick[0]:
+            rate = self._tick_rate
+            first = int(earliest * rate // 1_000_000) - 1   # at or before the first tick whose now_us reaches it
+            while first < NEVER and int(first * 1_000_000 // rate) < earliest:
+                first += 1
+            self._stream_tick = (earliest, first)
+        self._check_only = check < self._stream_tick[1]
+        return max(tick + 1, min(check, self._stream_tick[1]))
 
     def _wake(self) -> None:
         """Run the next round whatever is due (the stream table changed, a message was injected)."""
         self._quiet_until = -1
+        self._check_only = False
 
     def _receive(self, peer: Peer, data: bytes, now: float, verified: bool = False) -> None:
         if peer.parser is None:

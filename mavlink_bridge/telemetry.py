@@ -54,6 +54,15 @@ class Context:
     time_boot_ms: int
     mission_seq_offset: int
     flavour: Flavour
+    _here: tuple[float, float, float] | None = None
+
+    @property
+    def here(self) -> tuple[float, float, float]:
+        """Latitude, longitude [deg] and altitude AMSL [m] of the estimated position (worked out once a round:
+        GLOBAL_POSITION_INT and VFR_HUD both read it)."""
+        if self._here is None:
+            self._here = self.vehicle.global_from_local(self.status.position)
+        return self._here
 
 
 def _sys_status(c: Context) -> mav.MAVLink_message:
@@ -110,7 +119,7 @@ def _attitude_quaternion(c: Context) -> mav.MAVLink_message:
 
 
 def _global(c: Context) -> tuple[int, int, int]:
-    lat, lon, alt = c.vehicle.global_from_local(c.status.position)
+    lat, lon, alt = c.here
     return cv.e7(lat), cv.e7(lon), cv.mm(alt)
 
 
@@ -151,7 +160,7 @@ def _gps_raw_int(c: Context) -> mav.MAVLink_message:
 def _vfr_hud(c: Context) -> mav.MAVLink_message:
     s = c.status
     gs = math.hypot(s.velocity[0], s.velocity[1])
-    alt = c.vehicle.global_from_local(s.position)[2]
+    alt = c.here[2]
     throttle = round(100 * s.target_thrust / s.figures.max_thrust) if s.armed else 0
     return mav.MAVLink_vfr_hud_message(gs, gs, round(cv.compass_deg(s.euler[2])) % 360, throttle, alt,
                                        s.velocity[2])

@@ -39,3 +39,34 @@ def test_fast_writer_is_byte_identical(compression, chunk_size):
     assert fast == _write(Writer, compression, chunk_size)
     summary = make_reader(io.BytesIO(fast)).get_summary()
     assert summary.statistics.message_count == 3000
+
+
+def _write_batches(batched: bool, compression, chunk_size: int) -> bytes:
+    """Ticks of 1-5 messages at one time each: ``add_messages`` per tick, or mcap's ``add_message`` per message."""
+    rng = random.Random(6)
+    f = io.BytesIO()
+    w = FastWriter(f, compression=compression, chunk_size=chunk_size) if batched else \
+        Writer(f, compression=compression, chunk_size=chunk_size)
+    w.start(profile="", library="test")
+    sid = w.register_schema("s", "ros1msg", b"float64 t\n")
+    channels = [w.register_channel(f"/c{i}", "ros1", sid) for i in range(5)]
+    t = 1_000
+    for _ in range(1500):
+        t += rng.choice((0, 1000, 2500))
+        tick = [(rng.choice(channels), rng.randbytes(rng.choice((8, 200, 1500)))) for _ in range(rng.randint(1, 5))]
+        if batched:
+            w.add_messages(tick, t)
+        else:
+            for channel, data in tick:
+                w.add_message(channel, t, data, t)
+    w.finish()
+    return f.getvalue()
+
+
+@pytest.mark.parametrize("chunk_size", [4096, 1 << 20])
+def test_add_messages_writes_what_add_message_writes(chunk_size):
+    """A tick's messages in one ``add_messages`` call: the stock writer's bytes, also when a chunk fills up in
+    the middle of a tick (4 kB chunks)."""
+    fast = _write_batches(True, CompressionType.LZ4, chunk_size)
+    assert fast == _write_batches(False, CompressionType.LZ4, chunk_size)
+    assert make_reader(io.BytesIO(fast)).get_summary().statistics.message_count > 1500
