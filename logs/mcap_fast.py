@@ -25,6 +25,7 @@ from mcap.writer import Writer
 
 _HEAD = struct.Struct("<BQHIQQ")   # opcode, record length, channel id, sequence, log time, publish time
 _HEAD_FIELDS = 2 + 4 + 8 + 8
+_MESSAGE = int(Opcode.MESSAGE)   # a plain int: struct packs an IntEnum through a slower path
 # mcap's Writer's private fields, by their mangled names (read with getattr: mypy does not mangle names)
 _CHUNK_BUILDER, _STATISTICS, _CHUNK_SIZE, _FINALIZE_CHUNK = (
     "_Writer__chunk_builder", "_Writer__statistics", "_Writer__chunk_size", "_Writer__finalize_chunk")
@@ -90,6 +91,10 @@ class FastWriter(Writer):
         except AttributeError:
             return None
 
+    def message_counts(self) -> dict[int, int]:
+        """Messages added so far per channel id (mcap's statistics)."""
+        return dict(getattr(self, _STATISTICS).channel_message_counts)
+
     def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int, sequence: int = 0):
         """Add one message to the open chunk (mcap's semantics, one pack)."""
         if self._internals() is None:
@@ -99,7 +104,8 @@ class FastWriter(Writer):
 
     def add_messages(self, messages, log_time: int, publish_time: int | None = None, sequence: int = 0) -> None:
         """``add_message`` for each (channel id, data) of ``messages`` in turn, all at ``log_time`` (and
-        ``publish_time``, default ``log_time``): the same records, the shared work done once."""
+        ``publish_time``, default ``log_time``): the same records, the shared work (times, statistics) done
+        once per call and once more after a chunk it fills is written."""
         publish = log_time if publish_time is None else publish_time
         parts = self._internals()
         if parts is None or parts[0] is None:
@@ -107,27 +113,33 @@ class FastWriter(Writer):
                 super().add_message(channel_id, log_time, data, publish, sequence)
             return
         builder, buf, stats, chunk_size = parts
-        counts, indices = stats.channel_message_counts, builder.message_indices
+        counts = stats.channel_message_counts
+        if stats.message_count == 0 or log_time < stats.message_start_time:
+            stats.message_start_time = log_time
+        if log_time > stats.message_end_time:
+            stats.message_end_time = log_time
         pack = _HEAD.pack
+        fresh = True
         for channel_id, data in messages:
-            if stats.message_count == 0 or log_time < stats.message_start_time:
-                stats.message_start_time = log_time
-            if log_time > stats.message_end_time:
-                stats.message_end_time = log_time
+            if fresh:   # this chunk's times (and its index and buffer, new after a written chunk)
+                fresh = False
+                if builder.num_messages == 0 or log_time < builder.message_start_time:
+                    builder.message_start_time = log_time
+                if log_time > builder.message_end_time:
+                    builder.message_end_time = log_time
+                indices, write, tell = builder.message_indices, buf.write, buf.tell
             counts[channel_id] += 1
             stats.message_count += 1
-            if builder.num_messages == 0 or log_time < builder.message_start_time:
-                builder.message_start_time = log_time
-            if log_time > builder.message_end_time:
-                builder.message_end_time = log_time
             index = indices.get(channel_id)
             if not index:
                 index = indices[channel_id] = _FastMessageIndex(channel_id=channel_id, records=[])
-            offset = buf.tell()
+            offset = tell()
             index.records.append((log_time, offset))
             builder.num_messages += 1
-            buf.write(pack(Opcode.MESSAGE, _HEAD_FIELDS + len(data), channel_id, sequence, log_time, publish) + data)
-            if offset + 9 + _HEAD_FIELDS + len(data) > chunk_size:
+            size = _HEAD_FIELDS + len(data)
+            write(pack(_MESSAGE, size, channel_id, sequence, log_time, publish) + data)
+            if offset + 9 + size > chunk_size:
                 getattr(self, _FINALIZE_CHUNK)()
-                builder = getattr(self, _CHUNK_BUILDER)   # the next chunk's buffer
-                buf, indices = builder.record_writer._buffer, builder.message_indices
+                builder = getattr(self, _CHUNK_BUILDER)   # mcap's builder, reset, with a new buffer
+                buf = builder.record_writer._buffer
+                fresh = True

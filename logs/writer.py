@@ -81,8 +81,8 @@ def state_message(snap: VehicleSnapshot) -> bytes:
 def frame_ids(data: bytes) -> tuple[int, int, int]:
     """(message id, system id, component id) from the header of a MAVLink 2 (0xFD) or 1 (0xFE) frame.
 
-    pymavlink reports a message of an id its dialect does not know with id -2 and system 0: the log keeps
-    what the frame says."""
+    The log keeps what the frame says (pymavlink reports a message of an id its dialect does not know with id
+    -2 and system 0)."""
     if data[:1] == b"\xfd" and len(data) >= 10:
         return int.from_bytes(data[7:10], "little"), data[5], data[6]
     if data[:1] == b"\xfe" and len(data) >= 6:
@@ -127,7 +127,6 @@ class FlightLogger:
         self.path = Path(path)
         self.vehicle = vehicle
         self.error: str | None = None
-        self.counts: dict[str, int] = {}
         self._time_base = time.time_ns()
         self._numeric_rate = rate
         self._mission: Mission | None = None
@@ -195,16 +194,20 @@ class FlightLogger:
     def _ns(self, t: float) -> int:
         return self._time_base + round(t * 1e9)
 
+    @property
+    def counts(self) -> dict[str, int]:
+        """Messages written so far, per topic (the topics with any)."""
+        by_id = self._writer.message_counts()
+        return {topic: by_id[cid] for topic, cid in self._channel.items() if by_id.get(cid)}
+
     def _write(self, topic: str, t: float, data: bytes) -> None:
         if self.error is not None:
             return
         ns = self._ns(t)
         try:
-            self._writer.add_message(self._channel[topic], ns, data, ns)
+            self._writer.add_messages(((self._channel[topic], data),), ns)
         except OSError as err:
             self._fail(err)
-            return
-        self.counts[topic] = self.counts.get(topic, 0) + 1
 
     def _write_json(self, topic: str, t: float, obj: dict) -> None:
         self._write(topic, t, json.dumps(obj, separators=(",", ":")).encode())
@@ -247,50 +250,45 @@ class FlightLogger:
         if snap.sensors.gps is not None:
             self._gps(snap)
 
-    def _emit(self, t: float, messages: list[tuple[str, bytes]]) -> None:
-        """Write one tick's messages with one timestamp and one error guard (the per-message cost is the
-        budget's: see the module docstring)."""
+    def _emit(self, t: float, messages: list[tuple[int, bytes]]) -> None:
+        """Write one tick's messages (channel id, data) with one timestamp and one error guard (the per-message
+        cost is the budget's: see the module docstring)."""
         if self.error is not None:
             return
-        ns = self._time_base + round(t * 1e9)
-        chan, counts = self._channel, self.counts
         try:
-            self._writer.add_messages([(chan[topic], data) for topic, data in messages], ns)
+            self._writer.add_messages(messages, self._time_base + round(t * 1e9))
         except OSError as err:
             self._fail(err)
-            return
-        for topic, _data in messages:
-            counts[topic] = counts.get(topic, 0) + 1
 
     def _numeric(self, snap: VehicleSnapshot) -> None:
         """The fast numeric channels: state, estimate, setpoint, motors."""
         t = snap.time
         q = snap.truth
-        pk = self._packers
+        pk, cid = self._packers, self._channel
         nan = math.nan
         tp, tv, e, w = (q.position, q.velocity, q.euler, q.rotor_speeds) if q is not None else \
             ((nan,) * 3, (nan,) * 3, (nan,) * 3, (nan,) * 4)
         p, v, a, ee, r = snap.position, snap.velocity, snap.acceleration, snap.euler, snap.rates
         rp, rv, ra, tg = snap.target_position, snap.target_velocity, snap.target_acceleration, snap.target_euler
         c = snap.rotor_commands
-        messages = [("/vehicle/state", state_message(snap))] if q is not None else []
+        messages = [(cid["/vehicle/state"], state_message(snap))] if q is not None else []
         messages += [
-            ("/vehicle/estimate", pk["/vehicle/estimate"](
+            (cid["/vehicle/estimate"], pk["/vehicle/estimate"](
                 t, p[0], p[1], p[2], v[0], v[1], v[2], a[0], a[1], a[2], ee[0], ee[1], ee[2], r[0], r[1], r[2],
                 float(snap.attitude_ok), float(snap.altitude_ok), float(snap.position_ok),
                 p[0] - tp[0], p[1] - tp[1], p[2] - tp[2], v[0] - tv[0], v[1] - tv[1], v[2] - tv[2],
                 wrap_pi(ee[0] - e[0]), wrap_pi(ee[1] - e[1]), wrap_pi(ee[2] - e[2]))),
-            ("/vehicle/setpoint", pk["/vehicle/setpoint"](
+            (cid["/vehicle/setpoint"], pk["/vehicle/setpoint"](
                 t, rp[0], rp[1], rp[2], rv[0], rv[1], rv[2], ra[0], ra[1], ra[2], tg[0], tg[1], tg[2],
                 snap.target_yaw_rate, snap.target_thrust)),
-            ("/vehicle/motors", pk["/vehicle/motors"](t, c[0], c[1], c[2], c[3], w[0], w[1], w[2], w[3])),
+            (cid["/vehicle/motors"], pk["/vehicle/motors"](t, c[0], c[1], c[2], c[3], w[0], w[1], w[2], w[3])),
         ]
         self._emit(t, messages)
 
     def _slow(self, snap: VehicleSnapshot) -> None:
         """The slow numeric channels: sensors (their latest samples) and status."""
         t = snap.time
-        pk = self._packers
+        pk, cid = self._packers, self._channel
         sn = snap.sensors
         imu, baro, gps, mag = sn.imu, sn.baro, sn.gps, sn.mag
         nan = math.nan
@@ -308,10 +306,10 @@ class FlightLogger:
             bits |= ch.FAILSAFE_BITS.get(name, 0)
         crashed = snap.truth.crashed if snap.truth is not None else snap.crashed
         self._emit(t, [
-            ("/vehicle/sensors", pk["/vehicle/sensors"](
+            (cid["/vehicle/sensors"], pk["/vehicle/sensors"](
                 t, g[0], g[1], g[2], ac[0], ac[1], ac[2], bp, ba, *gps_vals, m[0], m[1], m[2],
                 mag.heading if mag is not None else nan)),
-            ("/vehicle/status", pk["/vehicle/status"](
+            (cid["/vehicle/status"], pk["/vehicle/status"](
                 t, float(ch.MODES.index(snap.mode)), float(snap.armed),
                 float(ch.LANDED_STATES.index(snap.landed_state)), snap.battery_voltage, snap.battery_current,
                 snap.battery_remaining, snap.battery_consumed_mah, float(snap.mission_current),
@@ -390,9 +388,9 @@ class FlightLogger:
         """One MAVLink message in (``"in"``) or out (``"out"``), with its wire bytes."""
         topic = "/mavlink/in" if direction == "in" else "/mavlink/out"
         t = self.vehicle.time
-        msgid, sysid, compid = msg.get_msgId(), msg.get_srcSystem(), msg.get_srcComponent()
-        if msgid < 0:   # a message id the dialect does not know (pymavlink's MAVLink_unknown): from the frame
-            msgid, sysid, compid = frame_ids(data)
+        # The ids as the frame says (a frame the bridge packed itself leaves the message object unpacked:
+        # mavlink_bridge.framing), also for an id the dialect does not know (pymavlink's MAVLink_unknown).
+        msgid, sysid, compid = frame_ids(data)
         self._write(topic, t, ch.pack_mavlink_frame(msg.get_type(), msgid, sysid, compid, link, peer, wall_time,
                                                     data))
 
