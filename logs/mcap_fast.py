@@ -75,6 +75,25 @@ class _FastMessageIndex(MessageIndex):
         stream.write(struct.pack(f"<BQHI{2 * n}Q", Opcode.MESSAGE_INDEX, 6 + 16 * n, self.channel_id, 16 * n, *flat))
 
 
+class PackedRecords:
+    """The message records of several channels at one time, packed by one ``struct`` (each channel's data a
+    fixed-size struct): ``pack(log_time, values, ...)`` gives the records' bytes, exactly what ``add_message``
+    of each would write, for ``FastWriter.add_records``.
+
+    Args:
+        channels: (channel id, the struct of its data) per record, in the order they are written.
+    """
+
+    def __init__(self, channels) -> None:
+        self.entries = tuple((cid, _HEAD_FIELDS + data.size) for cid, data in channels)
+        self.struct = struct.Struct("<" + "".join("BQHIQQ" + data.format.lstrip("<=") for _, data in channels))
+        args = ", ".join(f"{_MESSAGE}, {size}, {cid}, 0, t, t, *v{k}" for k, (cid, size) in enumerate(self.entries))
+        params = ", ".join(f"v{k}" for k in range(len(self.entries)))
+        namespace = {"pack_struct": self.struct.pack}
+        exec(f"def pack(t, {params}):\n    return pack_struct({args})\n", namespace)   # ids and sizes: ints
+        self.pack = namespace["pack"]
+
+
 class FastWriter(Writer):
     """``mcap.writer.Writer`` whose ``add_message`` is a single pack and whose chunk indexes are kept
     serialised (see the module docstring)."""
@@ -143,3 +162,39 @@ class FastWriter(Writer):
                 builder = getattr(self, _CHUNK_BUILDER)   # mcap's builder, reset, with a new buffer
                 buf = builder.record_writer._buffer
                 fresh = True
+
+    def add_records(self, records: PackedRecords, log_time: int, blob: bytes) -> None:
+        """Add the messages ``records.pack(log_time, ...)`` packed (sequence 0, publish time = log time): one
+        write into the open chunk, the same bytes as ``add_messages`` of each, which it falls back to when the
+        records would fill the chunk (mcap writes the chunk between two of them)."""
+        parts = self._internals()
+        entries = records.entries
+        if parts is not None and parts[0] is not None:
+            builder, buf, stats, chunk_size = parts
+            offset = buf.tell()
+            if offset + len(blob) <= chunk_size:
+                if stats.message_count == 0 or log_time < stats.message_start_time:
+                    stats.message_start_time = log_time
+                if log_time > stats.message_end_time:
+                    stats.message_end_time = log_time
+                if builder.num_messages == 0 or log_time < builder.message_start_time:
+                    builder.message_start_time = log_time
+                if log_time > builder.message_end_time:
+                    builder.message_end_time = log_time
+                counts, indices = stats.channel_message_counts, builder.message_indices
+                for channel_id, size in entries:
+                    counts[channel_id] += 1
+                    index = indices.get(channel_id)
+                    if not index:
+                        index = indices[channel_id] = _FastMessageIndex(channel_id=channel_id, records=[])
+                    index.records.append((log_time, offset))
+                    offset += 9 + size
+                stats.message_count += len(entries)
+                builder.num_messages += len(entries)
+                buf.write(blob)
+                return
+        messages, at = [], 0
+        for channel_id, size in entries:
+            messages.append((channel_id, blob[at + 9 + _HEAD_FIELDS:at + 9 + size]))
+            at += 9 + size
+        self.add_messages(messages, log_time)

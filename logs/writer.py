@@ -3,9 +3,10 @@
 It observes one ``vfc.vehicle.Vehicle`` (its per-tick snapshot, truth included, its events, its parameter
 registry) and the MAVLink bridge's traffic; nothing in ``sim`` or ``vfc`` knows it exists. Cost control (the log may
 take at most a tenth of a run's time at ``--speedup max``): the numeric channels are pre-packed ``float64``
-ROS 1 messages (one ``struct.pack`` each, added to the chunk by ``logs.mcap_fast.FastWriter`` in one more
-pack) written at ``rate`` Hz of simulated time (state, estimate, setpoint, motors: 20 Hz by default) or
-10 Hz (sensors, status), rates chosen by measurement (see BENCHMARKS.md; the controller runs at 400);
+ROS 1 messages (state, estimate, setpoint and motors: their four MCAP records in one ``struct.pack``,
+``logs.mcap_fast.PackedRecords``; sensors and status one pack each, added to the chunk by
+``logs.mcap_fast.FastWriter`` in one more) written at ``rate`` Hz of simulated time (state, estimate,
+setpoint, motors: 20 Hz by default) or 10 Hz (sensors, status), rates chosen by measurement (see BENCHMARKS.md; the controller runs at 400);
 ``/tf`` and ``/vehicle/gps`` at 5 Hz as Foxglove JSON; MAVLink frames as they cross the wire;
 events and parameter changes as they happen. The logger's writes are tasks on the vehicle's own tick
 clock (``Vehicle.add_task``), so the ticks that log nothing cost nothing.
@@ -35,7 +36,7 @@ from typing import BinaryIO
 from mcap.writer import CompressionType
 
 from logs import channels as ch
-from logs.mcap_fast import FastWriter
+from logs.mcap_fast import FastWriter, PackedRecords
 from sim.rotation import wrap_pi
 from vfc import __version__
 from vfc.mission.items import Mission
@@ -65,17 +66,22 @@ _STATE_PACK = ch.STATE.packer.pack
 NO_GPS_FIX = 0.0   # GPS_FIX_TYPE_NO_GPS: /vehicle/sensors before the first GPS sample
 
 
-def state_message(snap: VehicleSnapshot) -> bytes:
-    """The ``/vehicle/state`` message (``channels.STATE``) of a snapshot's true state: what the log writes
-    and what a re-simulation compares with it, byte for byte."""
+def state_values(snap: VehicleSnapshot) -> tuple[float, ...]:
+    """The fields of the ``/vehicle/state`` message (``channels.STATE``) of a snapshot's true state."""
     q = snap.truth
     if q is None:
         raise ValueError("no true state: this vehicle's harness gives none")
     p, v, e, r, qt = q.position, q.velocity, q.euler, q.body_rates, q.quaternion
     sf, wind = q.specific_force, q.wind
-    return _STATE_PACK(snap.time, p[0], p[1], p[2], v[0], v[1], v[2], e[0], e[1], e[2], r[0], r[1], r[2],
-                       qt[0], qt[1], qt[2], qt[3], sf[0], sf[1], sf[2], wind[0], wind[1], wind[2],
-                       float(q.on_ground), float(q.crashed))
+    return (snap.time, p[0], p[1], p[2], v[0], v[1], v[2], e[0], e[1], e[2], r[0], r[1], r[2],
+            qt[0], qt[1], qt[2], qt[3], sf[0], sf[1], sf[2], wind[0], wind[1], wind[2],
+            float(q.on_ground), float(q.crashed))
+
+
+def state_message(snap: VehicleSnapshot) -> bytes:
+    """The ``/vehicle/state`` message of a snapshot's true state: what the log writes and what a
+    re-simulation compares with it, byte for byte."""
+    return _STATE_PACK(*state_values(snap))
 
 
 def frame_ids(data: bytes) -> tuple[int, int, int]:
@@ -140,6 +146,9 @@ class FlightLogger:
         self._writer = FastWriter(self._file, compression=comp, chunk_size=1 << 20)
         self._writer.start(profile="", library=f"vfc {__version__}")
         self._register()
+        cid = self._channel
+        fast = [(cid[c.topic], c.packer) for c in (ch.STATE, ch.ESTIMATE, ch.SETPOINT, ch.MOTORS)]
+        self._fast_records = (PackedRecords(fast), PackedRecords(fast[1:]))   # with a true state, without
         self._metadata(run)
         self._flush()
         # Scheduled on the vehicle's own tick clock: nothing runs on the ticks that log nothing.
@@ -261,29 +270,35 @@ class FlightLogger:
             self._fail(err)
 
     def _numeric(self, snap: VehicleSnapshot) -> None:
-        """The fast numeric channels: state, estimate, setpoint, motors."""
+        """The fast numeric channels: state (with a true state), estimate, setpoint, motors, packed as their
+        records in one go (``_fast_records``)."""
+        if self.error is not None:
+            return
         t = snap.time
         q = snap.truth
-        pk, cid = self._packers, self._channel
         nan = math.nan
         tp, tv, e, w = (q.position, q.velocity, q.euler, q.rotor_speeds) if q is not None else \
             ((nan,) * 3, (nan,) * 3, (nan,) * 3, (nan,) * 4)
         p, v, a, ee, r = snap.position, snap.velocity, snap.acceleration, snap.euler, snap.rates
         rp, rv, ra, tg = snap.target_position, snap.target_velocity, snap.target_acceleration, snap.target_euler
         c = snap.rotor_commands
-        messages = [(cid["/vehicle/state"], state_message(snap))] if q is not None else []
-        messages += [
-            (cid["/vehicle/estimate"], pk["/vehicle/estimate"](
-                t, p[0], p[1], p[2], v[0], v[1], v[2], a[0], a[1], a[2], ee[0], ee[1], ee[2], r[0], r[1], r[2],
-                float(snap.attitude_ok), float(snap.altitude_ok), float(snap.position_ok),
-                p[0] - tp[0], p[1] - tp[1], p[2] - tp[2], v[0] - tv[0], v[1] - tv[1], v[2] - tv[2],
-                wrap_pi(ee[0] - e[0]), wrap_pi(ee[1] - e[1]), wrap_pi(ee[2] - e[2]))),
-            (cid["/vehicle/setpoint"], pk["/vehicle/setpoint"](
-                t, rp[0], rp[1], rp[2], rv[0], rv[1], rv[2], ra[0], ra[1], ra[2], tg[0], tg[1], tg[2],
-                snap.target_yaw_rate, snap.target_thrust)),
-            (cid["/vehicle/motors"], pk["/vehicle/motors"](t, c[0], c[1], c[2], c[3], w[0], w[1], w[2], w[3])),
-        ]
-        self._emit(t, messages)
+        estimate = (t, p[0], p[1], p[2], v[0], v[1], v[2], a[0], a[1], a[2], ee[0], ee[1], ee[2], r[0], r[1], r[2],
+                    float(snap.attitude_ok), float(snap.altitude_ok), float(snap.position_ok),
+                    p[0] - tp[0], p[1] - tp[1], p[2] - tp[2], v[0] - tv[0], v[1] - tv[1], v[2] - tv[2],
+                    wrap_pi(ee[0] - e[0]), wrap_pi(ee[1] - e[1]), wrap_pi(ee[2] - e[2]))
+        setpoint = (t, rp[0], rp[1], rp[2], rv[0], rv[1], rv[2], ra[0], ra[1], ra[2], tg[0], tg[1], tg[2],
+                    snap.target_yaw_rate, snap.target_thrust)
+        motors = (t, c[0], c[1], c[2], c[3], w[0], w[1], w[2], w[3])
+        ns = self._time_base + round(t * 1e9)
+        with_state, without_state = self._fast_records
+        try:
+            if q is not None:
+                self._writer.add_records(with_state, ns, with_state.pack(ns, state_values(snap), estimate, setpoint,
+                                                                         motors))
+            else:
+                self._writer.add_records(without_state, ns, without_state.pack(ns, estimate, setpoint, motors))
+        except OSError as err:
+            self._fail(err)
 
     def _slow(self, snap: VehicleSnapshot) -> None:
         """The slow numeric channels: sensors (their latest samples) and status."""

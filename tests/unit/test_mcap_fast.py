@@ -70,3 +70,41 @@ def test_add_messages_writes_what_add_message_writes(chunk_size):
     fast = _write_batches(True, CompressionType.LZ4, chunk_size)
     assert fast == _write_batches(False, CompressionType.LZ4, chunk_size)
     assert make_reader(io.BytesIO(fast)).get_summary().statistics.message_count > 1500
+
+
+def _write_records(packed: bool, chunk_size: int) -> bytes:
+    """Ticks of three fixed-size float64 messages (as the log's numeric channels): ``PackedRecords`` and
+    ``add_records``, or mcap's ``add_message`` per message."""
+    import struct
+
+    from logs.mcap_fast import PackedRecords
+
+    rng = random.Random(7)
+    f = io.BytesIO()
+    w = FastWriter(f, compression=CompressionType.LZ4, chunk_size=chunk_size) if packed else \
+        Writer(f, compression=CompressionType.LZ4, chunk_size=chunk_size)
+    w.start(profile="", library="test")
+    sid = w.register_schema("s", "ros1msg", b"float64 t\n")
+    structs = [struct.Struct(f"<{n}d") for n in (25, 28, 9)]
+    channels = [w.register_channel(f"/c{i}", "ros1", sid) for i in range(3)]
+    records = PackedRecords(list(zip(channels, structs)))
+    t = 1_000
+    for _ in range(1500):
+        t += rng.choice((0, 1000, 2500))
+        values = [tuple(rng.uniform(-1e3, 1e3) for _ in range(s.size // 8)) for s in structs]
+        if packed:
+            w.add_records(records, t, records.pack(t, *values))
+        else:
+            for channel, s, v in zip(channels, structs, values):
+                w.add_message(channel, t, s.pack(*v), t)
+    w.finish()
+    return f.getvalue()
+
+
+@pytest.mark.parametrize("chunk_size", [4096, 1 << 20])
+def test_packed_records_write_what_add_message_writes(chunk_size):
+    """The log's numeric records packed in one go: the stock writer's bytes, also when the records of a tick
+    would fill a chunk (4 kB chunks: the chunk is written between two of them, as mcap writes it)."""
+    fast = _write_records(True, chunk_size)
+    assert fast == _write_records(False, chunk_size)
+    assert make_reader(io.BytesIO(fast)).get_summary().statistics.message_count == 4500
