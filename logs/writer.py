@@ -6,10 +6,10 @@ take at most a tenth of a run's time at ``--speedup max``): the numeric channels
 ROS 1 messages (state, estimate, setpoint and motors: their four MCAP records in one ``struct.pack``,
 ``logs.mcap_fast.PackedRecords``; sensors and status one pack each, added to the chunk by
 ``logs.mcap_fast.FastWriter`` in one more) written at ``rate`` Hz of simulated time (state, estimate,
-setpoint, motors: 20 Hz by default) or 10 Hz (sensors, status), rates chosen by measurement (see BENCHMARKS.md; the controller runs at 400);
-``/tf`` and ``/vehicle/gps`` at 5 Hz as Foxglove JSON; MAVLink frames as they cross the wire;
-events and parameter changes as they happen. The logger's writes are tasks on the vehicle's own tick
-clock (``Vehicle.add_task``), so the ticks that log nothing cost nothing.
+setpoint, motors: 20 Hz by default) or 10 Hz (sensors, status), rates chosen by measurement (see
+BENCHMARKS.md; the controller runs at 400); ``/tf`` and ``/vehicle/gps`` at 5 Hz as Foxglove JSON; MAVLink
+frames as they cross the wire; events and parameter changes as they happen. The logger's writes are tasks on
+the vehicle's own tick clock (``Vehicle.add_task``), so the ticks that log nothing cost nothing.
 
 Nothing lost: the open chunk is closed and written at least once per simulated second and at every mode
 change, so a killed run keeps everything up to the last flush; ``close`` (also on SIGTERM and Ctrl-C, via
