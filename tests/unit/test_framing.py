@@ -1,6 +1,6 @@
 """``mavlink_bridge.framing.frame_v2`` writes pymavlink's own MAVLink 2 frame, byte for byte, for every message of
-the dialect the bridge speaks (random field values, all-zero payloads, every sequence number), and pymavlink's
-parser reads it back."""
+the dialects the bridge speaks (ardupilotmega; development, whose CURRENT_MODE the PX4 flavour sends; random
+field values, all-zero payloads, every sequence number), and pymavlink's parser reads it back."""
 
 from __future__ import annotations
 
@@ -8,6 +8,7 @@ import random
 
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mav
+from pymavlink.dialects.v20 import development as mav_dev
 
 from mavlink_bridge import framing
 
@@ -36,12 +37,13 @@ def _arguments(cls, rng: random.Random, zero: bool) -> list:
     return [_value(rng, t, lengths[name], zero) for name, t in zip(cls.fieldnames, cls.fieldtypes)]
 
 
+@pytest.mark.parametrize("dialect", [mav, mav_dev], ids=["ardupilotmega", "development"])
 @pytest.mark.parametrize("zero", [False, True], ids=["random", "all-zero"])
-def test_every_dialect_message_frames_as_pymavlink_does(zero):
+def test_every_dialect_message_frames_as_pymavlink_does(zero, dialect):
     rng = random.Random(15)
-    packer = mav.MAVLink(None, 7, 1)
-    parser = mav.MAVLink(None, 0, 0)
-    for msg_id, cls in sorted(mav.mavlink_map.items()):
+    packer = dialect.MAVLink(None, 7, 1)
+    parser = dialect.MAVLink(None, 0, 0)
+    for msg_id, cls in sorted(dialect.mavlink_map.items()):
         for trial in range(1 if zero else 4):
             seq = rng.randrange(256)
             args = _arguments(cls, rng, zero)
