@@ -3,12 +3,13 @@
 It observes one ``vfc.vehicle.Vehicle`` (its per-tick snapshot, truth included, its events, its parameter
 registry) and the MAVLink bridge's traffic; nothing in ``sim`` or ``vfc`` knows it exists. Cost control (the log may
 take at most a tenth of a run's time at ``--speedup max``): the numeric channels are pre-packed ``float64``
-ROS 1 messages (one ``struct.pack`` each, added to the chunk by ``logs.mcap_fast.FastWriter`` in one more
-pack) written at ``rate`` Hz of simulated time (state, estimate, setpoint, motors: 20 Hz by default) or
-10 Hz (sensors, status), rates chosen by measurement (see BENCHMARKS.md; the controller runs at 400);
-``/tf`` and ``/vehicle/gps`` at 5 Hz as Foxglove JSON; MAVLink frames as they cross the wire;
-events and parameter changes as they happen. The logger's writes are tasks on the vehicle's own tick
-clock (``Vehicle.add_task``), so the ticks that log nothing cost nothing.
+ROS 1 messages (state, estimate, setpoint and motors: their four MCAP records in one ``struct.pack``,
+``logs.mcap_fast.PackedRecords``; sensors and status one pack each, added to the chunk by
+``logs.mcap_fast.FastWriter`` in one more) written at ``rate`` Hz of simulated time (state, estimate,
+setpoint, motors: 20 Hz by default) or 10 Hz (sensors, status), rates chosen by measurement (see
+BENCHMARKS.md; the controller runs at 400); ``/tf`` and ``/vehicle/gps`` at 5 Hz as Foxglove JSON; MAVLink
+frames as they cross the wire; events and parameter changes as they happen. The logger's writes are tasks on
+the vehicle's own tick clock (``Vehicle.add_task``), so the ticks that log nothing cost nothing.
 
 Nothing lost: the open chunk is closed and written at least once per simulated second and at every mode
 change, so a killed run keeps everything up to the last flush; ``close`` (also on SIGTERM and Ctrl-C, via
@@ -35,7 +36,7 @@ from typing import BinaryIO
 from mcap.writer import CompressionType
 
 from logs import channels as ch
-from logs.mcap_fast import FastWriter
+from logs.mcap_fast import FastWriter, PackedRecords
 from sim.rotation import wrap_pi
 from vfc import __version__
 from vfc.mission.items import Mission
@@ -65,24 +66,29 @@ _STATE_PACK = ch.STATE.packer.pack
 NO_GPS_FIX = 0.0   # GPS_FIX_TYPE_NO_GPS: /vehicle/sensors before the first GPS sample
 
 
-def state_message(snap: VehicleSnapshot) -> bytes:
-    """The ``/vehicle/state`` message (``channels.STATE``) of a snapshot's true state: what the log writes
-    and what a re-simulation compares with it, byte for byte."""
+def state_values(snap: VehicleSnapshot) -> tuple[float, ...]:
+    """The fields of the ``/vehicle/state`` message (``channels.STATE``) of a snapshot's true state."""
     q = snap.truth
     if q is None:
         raise ValueError("no true state: this vehicle's harness gives none")
     p, v, e, r, qt = q.position, q.velocity, q.euler, q.body_rates, q.quaternion
     sf, wind = q.specific_force, q.wind
-    return _STATE_PACK(snap.time, p[0], p[1], p[2], v[0], v[1], v[2], e[0], e[1], e[2], r[0], r[1], r[2],
-                       qt[0], qt[1], qt[2], qt[3], sf[0], sf[1], sf[2], wind[0], wind[1], wind[2],
-                       float(q.on_ground), float(q.crashed))
+    return (snap.time, p[0], p[1], p[2], v[0], v[1], v[2], e[0], e[1], e[2], r[0], r[1], r[2],
+            qt[0], qt[1], qt[2], qt[3], sf[0], sf[1], sf[2], wind[0], wind[1], wind[2],
+            float(q.on_ground), float(q.crashed))
+
+
+def state_message(snap: VehicleSnapshot) -> bytes:
+    """The ``/vehicle/state`` message of a snapshot's true state: what the log writes and what a
+    re-simulation compares with it, byte for byte."""
+    return _STATE_PACK(*state_values(snap))
 
 
 def frame_ids(data: bytes) -> tuple[int, int, int]:
     """(message id, system id, component id) from the header of a MAVLink 2 (0xFD) or 1 (0xFE) frame.
 
-    pymavlink reports a message of an id its dialect does not know with id -2 and system 0: the log keeps
-    what the frame says."""
+    The log keeps what the frame says (pymavlink reports a message of an id its dialect does not know with id
+    -2 and system 0)."""
     if data[:1] == b"\xfd" and len(data) >= 10:
         return int.from_bytes(data[7:10], "little"), data[5], data[6]
     if data[:1] == b"\xfe" and len(data) >= 6:
@@ -127,7 +133,6 @@ class FlightLogger:
         self.path = Path(path)
         self.vehicle = vehicle
         self.error: str | None = None
-        self.counts: dict[str, int] = {}
         self._time_base = time.time_ns()
         self._numeric_rate = rate
         self._mission: Mission | None = None
@@ -141,6 +146,9 @@ class FlightLogger:
         self._writer = FastWriter(self._file, compression=comp, chunk_size=1 << 20)
         self._writer.start(profile="", library=f"vfc {__version__}")
         self._register()
+        cid = self._channel
+        fast = [(cid[c.topic], c.packer) for c in (ch.STATE, ch.ESTIMATE, ch.SETPOINT, ch.MOTORS)]
+        self._fast_records = (PackedRecords(fast), PackedRecords(fast[1:]))   # with a true state, without
         self._metadata(run)
         self._flush()
         # Scheduled on the vehicle's own tick clock: nothing runs on the ticks that log nothing.
@@ -195,16 +203,20 @@ class FlightLogger:
     def _ns(self, t: float) -> int:
         return self._time_base + round(t * 1e9)
 
+    @property
+    def counts(self) -> dict[str, int]:
+        """Messages written so far, per topic (the topics with any)."""
+        by_id = self._writer.message_counts()
+        return {topic: by_id[cid] for topic, cid in self._channel.items() if by_id.get(cid)}
+
     def _write(self, topic: str, t: float, data: bytes) -> None:
         if self.error is not None:
             return
         ns = self._ns(t)
         try:
-            self._writer.add_message(self._channel[topic], ns, data, ns)
+            self._writer.add_messages(((self._channel[topic], data),), ns)
         except OSError as err:
             self._fail(err)
-            return
-        self.counts[topic] = self.counts.get(topic, 0) + 1
 
     def _write_json(self, topic: str, t: float, obj: dict) -> None:
         self._write(topic, t, json.dumps(obj, separators=(",", ":")).encode())
@@ -247,49 +259,51 @@ class FlightLogger:
         if snap.sensors.gps is not None:
             self._gps(snap)
 
-    def _emit(self, t: float, messages: list[tuple[str, bytes]]) -> None:
-        """Write one tick's messages with one timestamp and one error guard (the per-message cost is the
-        budget's: see the module docstring)."""
+    def _emit(self, t: float, messages: list[tuple[int, bytes]]) -> None:
+        """Write one tick's messages (channel id, data) with one timestamp and one error guard (the per-message
+        cost is the budget's: see the module docstring)."""
         if self.error is not None:
             return
-        ns = self._time_base + round(t * 1e9)
-        add, chan, counts = self._writer.add_message, self._channel, self.counts
         try:
-            for topic, data in messages:
-                add(chan[topic], ns, data, ns)
-                counts[topic] = counts.get(topic, 0) + 1
+            self._writer.add_messages(messages, self._time_base + round(t * 1e9))
         except OSError as err:
             self._fail(err)
 
     def _numeric(self, snap: VehicleSnapshot) -> None:
-        """The fast numeric channels: state, estimate, setpoint, motors."""
+        """The fast numeric channels: state (with a true state), estimate, setpoint, motors, packed as their
+        records in one go (``_fast_records``)."""
+        if self.error is not None:
+            return
         t = snap.time
         q = snap.truth
-        pk = self._packers
         nan = math.nan
         tp, tv, e, w = (q.position, q.velocity, q.euler, q.rotor_speeds) if q is not None else \
             ((nan,) * 3, (nan,) * 3, (nan,) * 3, (nan,) * 4)
         p, v, a, ee, r = snap.position, snap.velocity, snap.acceleration, snap.euler, snap.rates
         rp, rv, ra, tg = snap.target_position, snap.target_velocity, snap.target_acceleration, snap.target_euler
         c = snap.rotor_commands
-        messages = [("/vehicle/state", state_message(snap))] if q is not None else []
-        messages += [
-            ("/vehicle/estimate", pk["/vehicle/estimate"](
-                t, p[0], p[1], p[2], v[0], v[1], v[2], a[0], a[1], a[2], ee[0], ee[1], ee[2], r[0], r[1], r[2],
-                float(snap.attitude_ok), float(snap.altitude_ok), float(snap.position_ok),
-                p[0] - tp[0], p[1] - tp[1], p[2] - tp[2], v[0] - tv[0], v[1] - tv[1], v[2] - tv[2],
-                wrap_pi(ee[0] - e[0]), wrap_pi(ee[1] - e[1]), wrap_pi(ee[2] - e[2]))),
-            ("/vehicle/setpoint", pk["/vehicle/setpoint"](
-                t, rp[0], rp[1], rp[2], rv[0], rv[1], rv[2], ra[0], ra[1], ra[2], tg[0], tg[1], tg[2],
-                snap.target_yaw_rate, snap.target_thrust)),
-            ("/vehicle/motors", pk["/vehicle/motors"](t, c[0], c[1], c[2], c[3], w[0], w[1], w[2], w[3])),
-        ]
-        self._emit(t, messages)
+        estimate = (t, p[0], p[1], p[2], v[0], v[1], v[2], a[0], a[1], a[2], ee[0], ee[1], ee[2], r[0], r[1], r[2],
+                    float(snap.attitude_ok), float(snap.altitude_ok), float(snap.position_ok),
+                    p[0] - tp[0], p[1] - tp[1], p[2] - tp[2], v[0] - tv[0], v[1] - tv[1], v[2] - tv[2],
+                    wrap_pi(ee[0] - e[0]), wrap_pi(ee[1] - e[1]), wrap_pi(ee[2] - e[2]))
+        setpoint = (t, rp[0], rp[1], rp[2], rv[0], rv[1], rv[2], ra[0], ra[1], ra[2], tg[0], tg[1], tg[2],
+                    snap.target_yaw_rate, snap.target_thrust)
+        motors = (t, c[0], c[1], c[2], c[3], w[0], w[1], w[2], w[3])
+        ns = self._time_base + round(t * 1e9)
+        with_state, without_state = self._fast_records
+        try:
+            if q is not None:
+                self._writer.add_records(with_state, ns, with_state.pack(ns, state_values(snap), estimate, setpoint,
+                                                                         motors))
+            else:
+                self._writer.add_records(without_state, ns, without_state.pack(ns, estimate, setpoint, motors))
+        except OSError as err:
+            self._fail(err)
 
     def _slow(self, snap: VehicleSnapshot) -> None:
         """The slow numeric channels: sensors (their latest samples) and status."""
         t = snap.time
-        pk = self._packers
+        pk, cid = self._packers, self._channel
         sn = snap.sensors
         imu, baro, gps, mag = sn.imu, sn.baro, sn.gps, sn.mag
         nan = math.nan
@@ -307,10 +321,10 @@ class FlightLogger:
             bits |= ch.FAILSAFE_BITS.get(name, 0)
         crashed = snap.truth.crashed if snap.truth is not None else snap.crashed
         self._emit(t, [
-            ("/vehicle/sensors", pk["/vehicle/sensors"](
+            (cid["/vehicle/sensors"], pk["/vehicle/sensors"](
                 t, g[0], g[1], g[2], ac[0], ac[1], ac[2], bp, ba, *gps_vals, m[0], m[1], m[2],
                 mag.heading if mag is not None else nan)),
-            ("/vehicle/status", pk["/vehicle/status"](
+            (cid["/vehicle/status"], pk["/vehicle/status"](
                 t, float(ch.MODES.index(snap.mode)), float(snap.armed),
                 float(ch.LANDED_STATES.index(snap.landed_state)), snap.battery_voltage, snap.battery_current,
                 snap.battery_remaining, snap.battery_consumed_mah, float(snap.mission_current),
@@ -389,9 +403,9 @@ class FlightLogger:
         """One MAVLink message in (``"in"``) or out (``"out"``), with its wire bytes."""
         topic = "/mavlink/in" if direction == "in" else "/mavlink/out"
         t = self.vehicle.time
-        msgid, sysid, compid = msg.get_msgId(), msg.get_srcSystem(), msg.get_srcComponent()
-        if msgid < 0:   # a message id the dialect does not know (pymavlink's MAVLink_unknown): from the frame
-            msgid, sysid, compid = frame_ids(data)
+        # The ids as the frame says (a frame the bridge packed itself leaves the message object unpacked:
+        # mavlink_bridge.framing), also for an id the dialect does not know (pymavlink's MAVLink_unknown).
+        msgid, sysid, compid = frame_ids(data)
         self._write(topic, t, ch.pack_mavlink_frame(msg.get_type(), msgid, sysid, compid, link, peer, wall_time,
                                                     data))
 
