@@ -89,23 +89,6 @@ static const double TILT_TAU = 1.0;   /* s, attitude.py's _TILT_TAU */
  * Argument and attribute handling.
  */
 
-/* A real number as Python arithmetic would see it (int or float); a TypeError names it. */
-static int to_double(PyObject *o, const char *name, double *out)
-{
-    if (PyFloat_CheckExact(o)) {
-        *out = PyFloat_AS_DOUBLE(o);
-        return 0;
-    }
-    *out = PyFloat_AsDouble(o);
-    if (*out == -1.0 && PyErr_Occurred()) {
-        if (PyErr_ExceptionMatches(PyExc_TypeError)) {
-            PyErr_Format(PyExc_TypeError, "%s must be a real number, not %.100s", name, Py_TYPE(o)->tp_name);
-        }
-        return -1;
-    }
-    return 0;
-}
-
 /* Where each attribute lives in instances of one class: the slot's offset, or -1 (use getattr/setattr). */
 typedef struct {
     PyTypeObject *type;       /* a strong reference while cached */
@@ -278,18 +261,8 @@ static int read3(PyObject *seq, const char *name, double *out)
 
 static PyObject *tuple3(double a, double b, double c)
 {
-    PyObject *t = PyTuple_New(3);
-    if (t == NULL) return NULL;
     const double v[3] = {a, b, c};
-    for (int i = 0; i < 3; i++) {
-        PyObject *f = PyFloat_FromDouble(v[i]);
-        if (f == NULL) {
-            Py_DECREF(t);
-            return NULL;
-        }
-        PyTuple_SET_ITEM(t, i, f);
-    }
-    return t;
+    return float_tuple(v, 3);
 }
 
 /* ---------------------------------------------------------------------------------------------------------

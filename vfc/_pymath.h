@@ -5,6 +5,9 @@
  *   pymath_wrap_pi(x)     sim.rotation.wrap_pi: (x + pi) % (2 pi) - pi
  *   pymath_atan2(y, x)    math.atan2 (CPython's m_atan2): C99's atan2 but for its NaN, infinity and zero
  *                         conventions
+ *
+ * and the conversions they share: to_double (a real number as Python arithmetic takes it, or a TypeError
+ * naming it) and float_tuple (a tuple of C doubles).
  */
 #ifndef VFC_PYMATH_H
 #define VFC_PYMATH_H
@@ -43,6 +46,39 @@ static inline double pymath_atan2(double y, double x)
         return copysign(Py_MATH_PI, y);
     }
     return atan2(y, x);
+}
+
+/* A real number as Python arithmetic would see it (int or float); a TypeError names it ``what``. */
+static inline int to_double(PyObject *o, const char *what, double *out)
+{
+    if (PyFloat_CheckExact(o)) {
+        *out = PyFloat_AS_DOUBLE(o);
+        return 0;
+    }
+    *out = PyFloat_AsDouble(o);
+    if (*out == -1.0 && PyErr_Occurred()) {
+        if (PyErr_ExceptionMatches(PyExc_TypeError)) {
+            PyErr_Format(PyExc_TypeError, "%s must be a real number, not %.100s", what, Py_TYPE(o)->tp_name);
+        }
+        return -1;
+    }
+    return 0;
+}
+
+/* A tuple of n floats. */
+static inline PyObject *float_tuple(const double *v, Py_ssize_t n)
+{
+    PyObject *t = PyTuple_New(n);
+    if (t == NULL) return NULL;
+    for (Py_ssize_t i = 0; i < n; i++) {
+        PyObject *f = PyFloat_FromDouble(v[i]);
+        if (f == NULL) {
+            Py_DECREF(t);
+            return NULL;
+        }
+        PyTuple_SET_ITEM(t, i, f);
+    }
+    return t;
 }
 
 #endif

@@ -65,23 +65,6 @@ static const char *const name_text[N_COUNT] = {
 };
 static PyObject *name[N_COUNT];
 
-/* A real number as Python arithmetic would see it; a TypeError names it. */
-static int to_double(PyObject *o, const char *what, double *out)
-{
-    if (PyFloat_CheckExact(o)) {
-        *out = PyFloat_AS_DOUBLE(o);
-        return 0;
-    }
-    *out = PyFloat_AsDouble(o);
-    if (*out == -1.0 && PyErr_Occurred()) {
-        if (PyErr_ExceptionMatches(PyExc_TypeError)) {
-            PyErr_Format(PyExc_TypeError, "%s must be a real number, not %.100s", what, Py_TYPE(o)->tp_name);
-        }
-        return -1;
-    }
-    return 0;
-}
-
 /* The real attribute obj.<name[which]>. */
 static int attr_double(PyObject *obj, int which, double *out)
 {
@@ -120,20 +103,6 @@ static int attr_n(PyObject *obj, int which, Py_ssize_t n, double *out)
     return rc;
 }
 
-static PyObject *float_tuple(const double *v, Py_ssize_t n)
-{
-    PyObject *t = PyTuple_New(n);
-    if (t == NULL) return NULL;
-    for (Py_ssize_t i = 0; i < n; i++) {
-        PyObject *f = PyFloat_FromDouble(v[i]);
-        if (f == NULL) {
-            Py_DECREF(t);
-            return NULL;
-        }
-        PyTuple_SET_ITEM(t, i, f);
-    }
-    return t;
-}
 
 /* Whether cls is a class namedtuple made (typing.NamedTuple makes them so), its __new__ not overridden:
  * namedtuple's generated __new__, whose globals hold _tuple_new = tuple.__new__, only makes the tuple.
