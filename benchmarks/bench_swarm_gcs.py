@@ -1,14 +1,19 @@
 """A paced ``vfc swarm`` with a ground station on every vehicle and every vehicle logging: does it keep real
 time, every default telemetry stream its rate, every request an answer?
 
-    .venv/bin/python benchmarks/bench_swarm_gcs.py [--counts 10,30] [--seconds 60] [--no-write]
+    .venv/bin/python benchmarks/bench_swarm_gcs.py [--counts 10,30,100:2] [--seconds 60] [--profile FILE]
+                                                   [--no-write]
 
-For each N: ``vfc swarm --count N --speedup 1 --duration S --log-dir TMP --mavlink udpout:127.0.0.1:P`` in a
-child process (vehicle k sends to P + 10 k); this process is the ground station of every vehicle: it sends each
+For each N (``N:K``: with ``--workers K``): ``vfc swarm --count N --speedup 1 --duration S --log-dir TMP
+--mavlink udpout:127.0.0.1:P [--workers K]`` in a child process (vehicle k sends to P + 10 k); this process is
+the ground station of every vehicle: it sends each
 a GCS HEARTBEAT once a second and a REQUEST_MESSAGE(AUTOPILOT_VERSION) every 5 s, reads everything, and counts
 per vehicle and message. A stream's rate is its count over the vehicle's simulated time seen on the wire (the
 first to the last ATTITUDE.time_boot_ms), compared with its default rate (``mavlink_bridge.telemetry.STREAMS``).
-The child's real-time factor is the one it prints; its CPU and peak RSS come from ``wait4``.
+The child's real-time factor is the one it prints; its CPU (with its workers') comes from ``wait4``; its peak
+RSS is the largest sum over the child and its workers of their resident memory, sampled every second from
+/proc. The ground station's own CPU (this process, on the same cores) and the 1-minute load average at the
+start and end of each run are reported beside them. ``--profile FILE`` runs the (first) child under cProfile.
 
 Results go to BENCHMARKS.md, section "## Swarm with ground stations".
 """
@@ -57,8 +62,33 @@ def _base_port(count: int) -> int:
     raise RuntimeError("no free port range")
 
 
-def run(count: int, seconds: float) -> dict:
-    """One swarm of ``count`` for ``seconds`` simulated seconds with a ground station per vehicle."""
+def _load() -> str:
+    try:
+        return Path("/proc/loadavg").read_text().split()[0]
+    except OSError:
+        return "?"
+
+
+def _tree_rss_kib(pid: int) -> int:
+    """Resident memory of ``pid`` and its children (a sharded swarm's workers) [KiB], from /proc."""
+    total = 0
+    try:
+        kids = Path(f"/proc/{pid}/task/{pid}/children").read_text().split()
+    except OSError:
+        kids = []
+    for p in [pid, *map(int, kids)]:
+        try:
+            for line in Path(f"/proc/{p}/status").read_text().splitlines():
+                if line.startswith("VmRSS:"):
+                    total += int(line.split()[1])
+        except OSError:
+            pass
+    return total
+
+
+def run(count: int, seconds: float, workers: int = 1, profile: str | None = None) -> dict:
+    """One swarm of ``count`` for ``seconds`` simulated seconds with a ground station per vehicle, sharded
+    across ``workers`` processes (``profile``: run the child under cProfile, its stats to that file)."""
     base = _base_port(count)
     selector = selectors.DefaultSelector()
     socks = []
@@ -77,11 +107,15 @@ def run(count: int, seconds: float) -> dict:
     peers: list[tuple[str, int] | None] = [None] * count
     requests, answers = [0] * count, [0] * count
     with tempfile.TemporaryDirectory() as logs:
-        child = subprocess.Popen([sys.executable, "-m", "vfc", "swarm", "--count", str(count), "--speedup", "1",
+        python = [sys.executable] + (["-m", "cProfile", "-o", os.path.abspath(profile)] if profile else [])
+        child = subprocess.Popen([*python, "-m", "vfc", "swarm", "--count", str(count), "--speedup", "1",
                                   "--duration", str(seconds), "--log-dir", logs,
-                                  "--mavlink", f"udpout:127.0.0.1:{base}"],
+                                  "--mavlink", f"udpout:127.0.0.1:{base}",
+                                  *(["--workers", str(workers)] if workers > 1 else [])],
                                  stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=logs)
         packer = mav.MAVLink(None, 255, 190)
+        gcs_cpu0, wall0, load0 = time.process_time(), time.monotonic(), _load()
+        peak_rss, next_rss = 0, time.monotonic()
         next_beat = next_request = time.monotonic() + 1.0
         while True:
             pid, status, usage = os.wait4(child.pid, os.WNOHANG)   # not child.poll(): it would reap the usage
@@ -103,6 +137,9 @@ def run(count: int, seconds: float) -> dict:
                         elif kind == "AUTOPILOT_VERSION":
                             answers[k] += 1
             now = time.monotonic()
+            if now >= next_rss:
+                next_rss = now + 1.0
+                peak_rss = max(peak_rss, _tree_rss_kib(child.pid))
             if now >= next_beat:
                 next_beat = now + 1.0
                 beat = mav.MAVLink_heartbeat_message(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3)
@@ -118,6 +155,7 @@ def run(count: int, seconds: float) -> dict:
                                                                0, 0)
                         s.sendto(msg.pack(packer), peers[k])
                         requests[k] += 1
+        gcs_cpu, wall, load1 = time.process_time() - gcs_cpu0, time.monotonic() - wall0, _load()
         out = child.stdout.read() if child.stdout else ""
     for s in socks:
         s.close()
@@ -137,28 +175,43 @@ def run(count: int, seconds: float) -> dict:
             if err > worst[0]:
                 worst = (err, f"sysid {k + 1} {name} {measured:.2f}/s of {rate:g}/s")
     return {"n": count, "sim": seconds, "rtf": rtf, "cpu": usage.ru_utime + usage.ru_stime,
-            "rss": usage.ru_maxrss / 1024, "within": within, "total": total, "worst": worst,
-            "requests": sum(requests), "answers": sum(answers), "status": status}
+            "rss": max(peak_rss, usage.ru_maxrss) / 1024, "workers": workers, "load": (load0, load1),
+            "within": within, "total": total, "worst": worst,
+            "requests": sum(requests), "answers": sum(answers), "status": status,
+            "gcs_cpu": gcs_cpu, "wall": wall}
+
+
+def _configs(text: str) -> list[tuple[int, int]]:
+    """``10,30,100:2`` -> [(10, 1), (30, 1), (100, 2)]: vehicle counts, each with its worker count."""
+    out = []
+    for item in text.split(","):
+        n, _, k = item.partition(":")
+        out.append((int(n), int(k or 1)))
+    return out
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--counts", default="10,30")
+    parser.add_argument("--counts", default="10,30", help="vehicle counts, N or N:K (K worker processes)")
     parser.add_argument("--seconds", type=float, default=60.0, help="simulated seconds per swarm")
+    parser.add_argument("--profile", default=None, metavar="FILE", help="cProfile the first swarm into FILE")
     parser.add_argument("--no-write", action="store_true")
     args = parser.parse_args()
-    results = [run(int(n), args.seconds) for n in args.counts.split(",")]
+    results = [run(n, args.seconds, k, args.profile if i == 0 else None)
+               for i, (n, k) in enumerate(_configs(args.counts))]
     lines = [f"Command: `.venv/bin/python benchmarks/bench_swarm_gcs.py --counts {args.counts} --seconds "
              f"{args.seconds:g}` (each swarm paced at `--speedup 1`, logging, its telemetry read by one ground "
              "station per vehicle that sends a GCS HEARTBEAT once a second and a REQUEST_MESSAGE every 5 s; "
-             "vehicles on the ground; CPU of the whole child, start-up included).", "", *machine_lines(), "",
-             "| N | simulated s | real-time factor | CPU per vehicle | peak RSS | streams within 10% | "
-             "requests answered | worst stream |", "|---:|---:|---:|---:|---:|---:|---:|---|"]
+             "vehicles on the ground; CPU of the whole child and its workers, start-up included; the ground "
+             "station is this benchmark's process, on the same 2 cores).", "", *machine_lines(), "",
+             "| N | workers | simulated s | wall s | real-time factor | CPU per vehicle | ground station CPU | "
+             "peak RSS | streams within 10% | requests answered | worst stream | load (1 min) start, end |",
+             "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|---|"]
     for r in results:
-        lines.append(f"| {r['n']} | {r['sim']:g} | {r['rtf']:.2f}x | "
-                     f"{r['cpu'] / (r['n'] * r['sim']):.2%} | "
+        lines.append(f"| {r['n']} | {r['workers']} | {r['sim']:g} | {r['wall']:.1f} | {r['rtf']:.2f}x | "
+                     f"{r['cpu'] / (r['n'] * r['sim']):.2%} | {r['gcs_cpu'] / r['wall']:.1%} of a core | "
                      f"{r['rss']:.0f} MB | {r['within']} of {r['total']} | {r['answers']} of {r['requests']} | "
-                     f"{r['worst'][1]} ({r['worst'][0]:.1%} off) |")
+                     f"{r['worst'][1]} ({r['worst'][0]:.1%} off) | {r['load'][0]}, {r['load'][1]} |")
     text = "\n".join(lines)
     print(text)
     if not args.no_write:

@@ -42,6 +42,7 @@ log = logging.getLogger("vfc")
 DEFAULT_OFFSET_LINE = (90.0, 5.0)   # bearing deg, spacing m: a line to the east, 5 m apart
 SWARM_WAKE_PERIOD = 0.02   # s of wall time between the paced swarm's wakes that no datagram makes sooner
 RECEIVE_PERIOD = 0.001     # s of wall time between looks at the sockets while the swarm steps
+SYNC_TICKS = 8             # controller ticks between a sharded swarm's barriers: 50 Hz at a 400 Hz controller
 
 
 @dataclass
@@ -57,6 +58,7 @@ class SwarmOptions:
         collisions: False = vehicles pass through each other.
         adsb: each vehicle reports the others to its ground stations as ADSB_VEHICLE (``mavlink_bridge.adsb``).
         shared_port: a udpin port on 127.0.0.1 for all vehicles, routed by target sysid (``mavlink_bridge.router``).
+        workers: processes the swarm is sharded across (``vfc.app.swarm_shards``; 1 = this process).
     """
 
     base: RunOptions = field(default_factory=RunOptions)
@@ -67,6 +69,7 @@ class SwarmOptions:
     collisions: bool = True
     adsb: bool = False
     shared_port: int | None = None
+    workers: int = 1
 
 
 def offsets_of(opts: SwarmOptions) -> list[Offset]:
@@ -143,8 +146,15 @@ def build_swarm(opts: SwarmOptions) -> tuple[Swarm, list[RunOptions]]:
     per_vehicle = vehicle_options(opts)
     base_home = base_location(opts)
     swarm = Swarm([build_simulation(o) for o in per_vehicle], origin=Home(*base_home[:3]),
-                  wind=wind_of(opts.base), wind_seed=opts.base.seed, collisions=opts.collisions)
+                  wind=wind_of(opts.base), wind_seed=opts.base.seed, collisions=opts.collisions,
+                  collision_period=collision_period_of(opts))
     return swarm, per_vehicle
+
+
+def collision_period_of(opts: SwarmOptions) -> int:
+    """Controller ticks between the swarm's collision checks: every tick in one process; with ``--workers`` > 1
+    every barrier (``vfc.app.swarm_shards.SYNC_TICKS``), so one process re-simulates a sharded run exactly."""
+    return SYNC_TICKS if opts.workers > 1 else 1
 
 
 # --- vfc swarm ------------------------------------------------------------------------------------------
@@ -158,26 +168,42 @@ class _Member:
     holder: dict[str, Any] = field(default_factory=dict)   # {"now": logger}: what FTP must not serve
 
 
-def traffic_of(swarm: Swarm) -> list[list]:
-    """For each vehicle, the others its receiver keeps (``mavlink_bridge.adsb.heard``: within LIST_RADIUS, the
-    LIST_MAX nearest) as their transponders report them (their own position estimates). Each vehicle's
-    report is made once a pass and the distances are compared before any report is made for a receiver, so a
-    pass costs N reports and N^2 distances, not N^2 reports."""
-    from mavlink_bridge.adsb import LIST_MAX, LIST_RADIUS, Traffic
+Report = tuple[int, float, float, float, tuple[float, float, float]]   # sysid, lat, lon, alt, ENU velocity
 
+
+def transponder_reports(sims, origins) -> tuple[list[Report], list[tuple[float, float, float]]]:
+    """What each vehicle's transponder reports (its own position estimate: sysid, lat, lon, alt, velocity) and
+    where it truly is in the swarm frame (ENU m), for ``traffic_lists``."""
     reports, worlds = [], []
-    for sim, origin in zip(swarm.sims, swarm.origins):
+    for sim, origin in zip(sims, origins):
         status = sim.vehicle.status()
         e, n, u = status.position
         lat, lon, alt = LocalTangentPlane(sim.config.home).geodetic_from_enu(e, n, u)
         worlds.append((float(origin[0] + e), float(origin[1] + n), float(origin[2] + u)))
         vx, vy, vz = status.velocity
         reports.append((int(sim.params["SYSID_THISMAV"]), lat, lon, alt, (vx, vy, vz)))
+    return reports, worlds
+
+
+def traffic_lists(reports: list[Report], worlds: list[tuple[float, float, float]], receivers) -> list[list]:
+    """For each receiver (an index into ``reports``), the others it keeps (``mavlink_bridge.adsb.heard``: within
+    LIST_RADIUS, the LIST_MAX nearest). The distances are compared before any ``Traffic`` is made, so a pass
+    costs N reports and N^2 distances, not N^2 reports."""
+    from mavlink_bridge.adsb import LIST_MAX, LIST_RADIUS, Traffic
+
     out = []
-    for i, mine in enumerate(worlds):
+    for i in receivers:
+        mine = worlds[i]
         near = sorted((d, j) for j, w in enumerate(worlds) if j != i and (d := math.dist(mine, w)) <= LIST_RADIUS)
         out.append([Traffic(*reports[j], distance=d) for d, j in near[:LIST_MAX]])
     return out
+
+
+def traffic_of(swarm: Swarm) -> list[list]:
+    """For each vehicle, the others its receiver keeps, as their transponders report them (their own position
+    estimates): ``transponder_reports`` then ``traffic_lists``."""
+    reports, worlds = transponder_reports(swarm.sims, swarm.origins)
+    return traffic_lists(reports, worlds, range(len(reports)))
 
 
 def _sysid(opts: RunOptions) -> int:
@@ -186,7 +212,7 @@ def _sysid(opts: RunOptions) -> int:
     return opts.sysid
 
 
-def _close(members: list[_Member], shared) -> None:
+def close_members(members: list[_Member], shared) -> None:
     """Close every vehicle's links and log, and the shared port (if any)."""
     for m in members:
         m.bridge.close()
@@ -200,7 +226,7 @@ def _attach(sim, bridge) -> None:
     sim.observers.append(lambda _s: bridge.pump())
 
 
-class _SwarmLoop:
+class SwarmLoop:
     """What ``run_paced`` steps for ``vfc swarm``: one swarm tick, then the reboots it asked for, the ADSB pass
     once a simulated second, and a look at every socket (``SwarmPoll``) at most once per RECEIVE_PERIOD of
     wall time while stepping (a datagram waits at most that long, as a lone bridge's)."""
@@ -221,6 +247,7 @@ class _SwarmLoop:
 
         swarm = self.swarm
         swarm.step()
+        self.after_step()
         if any(m.bridge.reboot_requested for m in self.members):
             self._reboots()
         if self.adsb and swarm.tick % self._adsb_ticks == 0:
@@ -230,6 +257,10 @@ class _SwarmLoop:
         if now - self._last_poll >= RECEIVE_PERIOD:
             self._last_poll = now
             self.poll.wait(0.0)
+
+    def after_step(self) -> None:
+        """What follows the swarm's tick before the reboots: nothing in one process (a sharded swarm's
+        worker meets the others here, ``vfc.app.swarm_shards``)."""
 
     def _reboots(self) -> None:
         from vfc.app.recording import start_log
@@ -251,20 +282,68 @@ def run_swarm(opts: SwarmOptions, out=sys.stdout, ports_of: Callable[[int], tupl
     """``vfc swarm``: start every vehicle on its links (its ``--mavlink`` URLs, else udpout to 127.0.0.1 at
     ``ports_of(instance)``, by default the flavour's per-instance ports) and run the swarm until Ctrl-C,
     SIGTERM or ``--duration``; returns the exit status."""
-    from mavlink_bridge.bridge import MavlinkBridge
     from mavlink_bridge.dialect import dialect_named
-    from mavlink_bridge.links import LinkSpec, parse_link_url
+    from mavlink_bridge.links import LinkSpec
     from mavlink_bridge.router import SharedPort
-    from vfc.app.recording import served_logs, start_log
 
     dialect = dialect_named(opts.base.flavour)
     if ports_of is None:
         ports_of = px4_instance_ports if dialect.name == "px4" else instance_ports
     swarm, per_vehicle = build_swarm(opts)
-    members: list[_Member] = []
     shared = None if opts.shared_port is None else SharedPort(LinkSpec("udpin", "127.0.0.1", opts.shared_port))
     try:
-        for sim, vopts in zip(swarm.sims, per_vehicle):
+        members = start_members(swarm.sims, per_vehicle, dialect, ports_of, shared)
+    except BaseException:
+        if shared is not None:
+            shared.close()
+        raise
+
+    swarm.listeners.append(lambda c: print(collision_line(c), file=out, flush=True))
+
+    print(header_line(opts, len(members), dialect.name), file=out)
+    if shared is not None:
+        print(f"vfc: shared port {shared.spec.url}: every vehicle, routed by target sysid", file=out)
+    for m in members:
+        print(member_line(m), file=out)
+    out.flush()
+
+    stop = {"now": False}
+
+    def on_signal(signum, frame) -> None:
+        stop["now"] = True
+
+    previous = signal.signal(signal.SIGTERM, on_signal)
+    loop = SwarmLoop(swarm, members, out, opts.adsb, SwarmPoll([m.bridge for m in members], shared))
+    pacer = Pacer(opts.base.speedup)
+    end = opts.base.duration
+    wall0 = time.monotonic()
+    try:
+        run_paced(loop, pacer, lambda: stop["now"] or (end is not None and swarm.time >= end), loop.poll.wait,
+                  wake_period=lambda: SWARM_WAKE_PERIOD)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        loop.poll.close()
+        close_members(members, shared)
+    print(stopped_line(swarm.time, time.monotonic() - wall0, len(swarm.collisions)), file=out, flush=True)
+    for line in log_lines(members):
+        print(line, file=out, flush=True)
+    return 0
+
+
+def start_members(sims, per_vehicle: list[RunOptions], dialect, ports_of: Callable[[int], tuple[int, ...]],
+                  shared=None) -> list[_Member]:
+    """Each vehicle's bridge on its links (its ``--mavlink`` URLs, else udpout to 127.0.0.1 at
+    ``ports_of(instance)``; and ``shared``'s routed link) pumped after its every tick, and its log; on an error
+    (a port in use) what was opened is closed again."""
+    from mavlink_bridge.bridge import MavlinkBridge
+    from mavlink_bridge.links import LinkSpec, parse_link_url
+    from vfc.app.recording import served_logs, start_log
+
+    members: list[_Member] = []
+    try:
+        for sim, vopts in zip(sims, per_vehicle):
             holder: dict[str, Any] = {"now": None}
             sysid = _sysid(vopts)
             links = [parse_link_url(url) for url in vopts.mavlink] or \
@@ -279,53 +358,44 @@ def run_swarm(opts: SwarmOptions, out=sys.stdout, ports_of: Callable[[int], tupl
             members.append(member)
             member.logger = holder["now"] = start_log(sim, vopts, sysid, bridge)
     except BaseException:
-        _close(members, shared)
+        close_members(members, None)
         raise
+    return members
 
-    def on_collision(c: Collision) -> None:
-        print(f"\nvfc: collision at t = {c.time:.2f} s: sysid {c.sysid_a} and {c.sysid_b}, {c.distance:.2f} m "
-              f"apart at ({c.position[0]:.1f}, {c.position[1]:.1f}, {c.position[2]:.1f}) m ENU: both crashed",
-              file=out, flush=True)
-    swarm.listeners.append(on_collision)
 
+def header_line(opts: SwarmOptions, count: int, dialect_name: str, workers: int = 1) -> str:
+    """The first line ``vfc swarm`` prints: how many vehicles, the clock, speedup, flavour, collisions."""
     speed = "max" if not math.isfinite(opts.base.speedup) else f"{opts.base.speedup:g}"
-    print(f"vfc: swarm of {len(members)} vehicles, one clock, speedup {speed}, flavour {dialect.name}, "
-          f"collisions {'on' if opts.collisions else 'off'}"
-          + (", signing on (every vehicle)" if opts.base.signing_key is not None else ""), file=out)
-    if shared is not None:
-        print(f"vfc: shared port {shared.spec.url}: every vehicle, routed by target sysid", file=out)
-    for m in members:
-        home = m.opts.home or DEFAULT_HOME
-        urls = ", ".join(link.spec.url for link in m.bridge.links)
-        print(f"vfc: sysid {m.opts.sysid} (instance {m.opts.instance}) {m.opts.airframe}, home {home[0]:.7f},"
-              f"{home[1]:.7f},{home[2]:.1f} heading {home[3]:g}, seed {m.opts.seed}: {urls}"
-              + (f"; log {m.logger.path}" if m.logger is not None else ""), file=out)
-    out.flush()
+    return (f"vfc: swarm of {count} vehicles, one clock, speedup {speed}, flavour {dialect_name}, "
+            f"collisions {'on' if opts.collisions else 'off'}"
+            + (f", {workers} worker processes" if workers > 1 else "")
+            + (", signing on (every vehicle)" if opts.base.signing_key is not None else ""))
 
-    stop = {"now": False}
 
-    def on_signal(signum, frame) -> None:
-        stop["now"] = True
+def member_line(m: _Member) -> str:
+    """The line ``vfc swarm`` prints for a vehicle at the start: sysid, instance, airframe, home, seed, links,
+    log."""
+    home = m.opts.home or DEFAULT_HOME
+    urls = ", ".join(link.spec.url for link in m.bridge.links)
+    return (f"vfc: sysid {m.opts.sysid} (instance {m.opts.instance}) {m.opts.airframe}, home {home[0]:.7f},"
+            f"{home[1]:.7f},{home[2]:.1f} heading {home[3]:g}, seed {m.opts.seed}: {urls}"
+            + (f"; log {m.logger.path}" if m.logger is not None else ""))
 
-    previous = signal.signal(signal.SIGTERM, on_signal)
-    loop = _SwarmLoop(swarm, members, out, opts.adsb, SwarmPoll([m.bridge for m in members], shared))
-    pacer = Pacer(opts.base.speedup)
-    end = opts.base.duration
-    wall0 = time.monotonic()
-    try:
-        run_paced(loop, pacer, lambda: stop["now"] or (end is not None and swarm.time >= end), loop.poll.wait,
-                  wake_period=lambda: SWARM_WAKE_PERIOD)
-    except KeyboardInterrupt:
-        pass
-    finally:
-        signal.signal(signal.SIGTERM, previous)
-        loop.poll.close()
-        _close(members, shared)
-    wall = time.monotonic() - wall0
-    print(f"vfc: swarm stopped at t = {swarm.time:.1f} s ({swarm.time / max(wall, 1e-9):.1f}x real time), "
-          f"{len(swarm.collisions)} collision(s)", file=out, flush=True)
-    for m in members:
-        if m.logger is not None:
-            state = f" (incomplete: {m.logger.error})" if m.logger.error else ""
-            print(f"vfc: sysid {m.opts.sysid} log {m.logger.path}{state}", file=out, flush=True)
-    return 0
+
+def collision_line(c: Collision) -> str:
+    """What ``vfc swarm`` prints for a collision."""
+    return (f"\nvfc: collision at t = {c.time:.2f} s: sysid {c.sysid_a} and {c.sysid_b}, {c.distance:.2f} m "
+            f"apart at ({c.position[0]:.1f}, {c.position[1]:.1f}, {c.position[2]:.1f}) m ENU: both crashed")
+
+
+def stopped_line(sim_time: float, wall: float, collisions: int) -> str:
+    """What ``vfc swarm`` prints when it stops: where the clock stopped, the real-time factor over the run."""
+    return (f"vfc: swarm stopped at t = {sim_time:.1f} s ({sim_time / max(wall, 1e-9):.2f}x real time), "
+            f"{collisions} collision(s)")
+
+
+def log_lines(members: list[_Member]) -> list[str]:
+    """The lines ``vfc swarm`` prints at the end: each vehicle's log (and whether it is incomplete)."""
+    return [f"vfc: sysid {m.opts.sysid} log {m.logger.path}"
+            + (f" (incomplete: {m.logger.error})" if m.logger.error else "")
+            for m in members if m.logger is not None]

@@ -83,6 +83,10 @@ def add_swarm_command(sub, add_sim_options, add_vehicle_options, options_of, int
                    help="each vehicle reports the others within 2 km (the 25 nearest) as ADSB_VEHICLE once a "
                         "simulated second, as ArduPilot's AP_ADSB does with ADSB_TYPE set")
 
+    p.add_argument("--workers", type=int_range("--workers", 1, 64), default=1, metavar="K",
+                   help="shard the swarm across K worker processes (contiguous slices of the vehicles, one clock, "
+                        "a lockstep barrier every 8 controller ticks where collisions are checked; not with "
+                        "--shared-port; README: Swarms)")
     p.add_argument("--resim", nargs="+", default=None, metavar="LOG",
                    help="re-simulate a vfc swarm run from its logs (one per vehicle) and compare every vehicle's "
                         "logged state bit for bit: exit 0 on a match, 1 at the first divergence")
@@ -93,12 +97,17 @@ def add_swarm_command(sub, add_sim_options, add_vehicle_options, options_of, int
             overrides.setdefault(instance, {}).update(values)
         return SwarmOptions(base=options_of(args), count=args.count, offset_line=args.offset_line,
                             swarm_file=args.swarm_file, overrides=overrides, collisions=not args.no_collisions,
-                            adsb=args.adsb, shared_port=args.shared_port)
+                            adsb=args.adsb, shared_port=args.shared_port, workers=args.workers)
 
     def run(args: argparse.Namespace) -> int:
         if args.resim:
             from vfc.app.swarm_resim import resimulate_swarm
 
             return resimulate_swarm(args.resim, lambda argv: swarm_options(p.parse_args(normalize_argv(argv))))
-        return run_swarm(swarm_options(args))
+        opts = swarm_options(args)
+        if opts.workers > 1:
+            from vfc.app.swarm_shards import run_sharded
+
+            return run_sharded(opts)
+        return run_swarm(opts)
     p.set_defaults(func=run)

@@ -23,7 +23,7 @@ import logs
 from logs.reader import FlightLog
 from sim.geodesy import Home
 from vfc.app import resim
-from vfc.app.swarm import SwarmOptions, base_location, vehicle_options, wind_of
+from vfc.app.swarm import SwarmOptions, base_location, collision_period_of, vehicle_options, wind_of
 from vfc.sitl.swarm import Swarm
 
 
@@ -67,7 +67,7 @@ def resimulate_swarm(paths: list[str], parse: Callable[[list[str]], SwarmOptions
         feeders.append(resim.Feeder(flight, sim, run_opts))
     base = base_location(opts)
     swarm = Swarm(sims, origin=Home(*base[:3]), wind=wind_of(opts.base), wind_seed=opts.base.seed,
-                  collisions=opts.collisions)
+                  collisions=opts.collisions, collision_period=collision_period_of(opts))
     notes: list[str] = []
     try:
         while not all(c.done and f.done for c, f in zip(checks, feeders)):

@@ -16,6 +16,9 @@ One world:
   collision is recorded (``collisions``, ``listeners``), announced by both controllers as an EMERGENCY event
   (in each vehicle's log and STATUSTEXT) and crashes both as the controller's crash check does: crash
   latched (pre-arm then refuses until a reboot), disarmed in the air, so both fall. Each pair collides once.
+  Checked after every tick (``collision_period`` = 1) or every ``collision_period`` controller ticks (a
+  sharded swarm checks at its barriers). Spheres overlapping at the start are a placement error (with
+  collisions off they may overlap).
 
 Same simulations, wind and seeds give the same swarm flight, bit for bit.
 """
@@ -94,10 +97,12 @@ class Swarm:
         wind: the world's wind (default: the first vehicle's ``config.wind``).
         wind_seed: seed of the shared gusts.
         collisions: False = vehicles pass through each other.
+        collision_period: controller ticks between collision checks (1: every tick; a sharded swarm,
+            ``vfc.app.swarm_shards``, checks at its barriers, and its re-simulation with the same period).
     """
 
     def __init__(self, sims: Sequence[Simulation], origin: Home | None = None, wind: WindModel | None = None,
-                 wind_seed: int = 0, collisions: bool = True) -> None:
+                 wind_seed: int = 0, collisions: bool = True, collision_period: int = 1) -> None:
         if not sims:
             raise ValueError("a swarm needs at least one vehicle")
         first = sims[0]
@@ -120,13 +125,16 @@ class Swarm:
         for sim in self.sims:
             sim.quad.share_wind(self.wind)
         self.collisions_enabled = collisions
+        if collision_period < 1:
+            raise ValueError(f"collision_period must be >= 1 controller tick, got {collision_period}")
+        self._collision_ticks = collision_period * self.ctrl_ticks
         self.collisions: list[Collision] = []
         self.listeners: list[Callable[[Collision], None]] = []
         self._collided: set[tuple[int, int]] = set()
         self._axis = 0
         self._axis_period = round(self.base_rate / self.ctrl_ticks) * self.ctrl_ticks   # ticks of about 1 s
         self._refresh_reach()
-        overlapping = self._overlaps()
+        overlapping = self._overlaps() if collisions else []   # passing through each other, they may start so
         if overlapping:
             i, j, d = overlapping[0]
             raise ValueError(f"vehicles {i} and {j} (sysid {sysid_of(self.sims[i])} and {sysid_of(self.sims[j])}) "
@@ -152,7 +160,7 @@ class Swarm:
         for sim in self.sims:
             sim.step()
         self.tick += self.ctrl_ticks
-        if self.collisions_enabled and len(self.sims) > 1:
+        if self.collisions_enabled and len(self.sims) > 1 and self.tick % self._collision_ticks == 0:
             self._check_collisions()
 
     def run(self, seconds: float, until: Callable[[Swarm], bool] | None = None) -> bool:
@@ -196,40 +204,16 @@ class Swarm:
         self._origin_list = [tuple(float(c) for c in o) for o in self.origins]
 
     def _overlaps(self) -> list[tuple[int, int, float]]:
-        """Pairs (i < j) whose spheres overlap now, with their distance: sort and sweep along the axis (east or
-        north) of the larger spread, re-chosen once a second. A pair within reach along the axis has every
-        pair between them in the sorted order within reach too, so only the vehicles whose next one in the
-        order is within reach start a sweep: a spread-out swarm costs one nearly sorted sort and one pass of
-        N subtractions a tick, instead of N^2 / 2 distances."""
-        quads, origins = self._quads, self._origin_list
+        """Pairs (i < j) whose spheres overlap now, with their distance (``find_overlaps``; the sweep's axis,
+        east or north, is the one of the larger spread, re-chosen once a second)."""
         if self.tick % self._axis_period == 0:
-            pts = self._world_points()
-            spread = [max(p[k] for p in pts) - min(p[k] for p in pts) for k in (0, 1)]
-            self._axis = 0 if spread[0] >= spread[1] else 1
-        axis, reach = self._axis, self._max_reach
-        along = [o[axis] + q.position[axis] for o, q in zip(origins, quads)]
-        order = sorted(range(len(along)), key=along.__getitem__)
-        ranked = [along[i] for i in order]
-        starts = [k for k in range(len(ranked) - 1) if ranked[k + 1] - ranked[k] < reach]
-        if not starts:
-            return []
-        pts, radii, hits = self._world_points(), self._radii, []
-        for k in starts:
-            i = order[k]
-            pi = pts[i]
-            for m in range(k + 1, len(order)):
-                if ranked[m] - ranked[k] >= reach:
-                    break
-                j = order[m]
-                pj = pts[j]
-                dx, dy, dz = pj[0] - pi[0], pj[1] - pi[1], pj[2] - pi[2]
-                d2 = dx * dx + dy * dy + dz * dz
-                r = radii[i] + radii[j]
-                if d2 < r * r:
-                    hits.append((min(i, j), max(i, j), math.sqrt(d2)))
-        return sorted(hits)
+            self._axis = sweep_axis(self.world_points())
+        axis = self._axis
+        along = [o[axis] + q.position[axis] for o, q in zip(self._origin_list, self._quads)]
+        return find_overlaps(along, self.world_points, self._radii, self._max_reach)
 
-    def _world_points(self) -> list[tuple[float, float, float]]:
+    def world_points(self) -> list[tuple[float, float, float]]:
+        """Every vehicle's true position in the swarm frame, ENU [m], as tuples (what the collision check uses)."""
         return [(o[0] + p[0], o[1] + p[1], o[2] + p[2])
                 for o, p in zip(self._origin_list, [q.position for q in self._quads])]
 
@@ -238,17 +222,60 @@ class Swarm:
             if (i, j) in self._collided:
                 continue
             self._collided.add((i, j))
-            (ax, ay, az), (bx, by, bz) = self.world_position(i), self.world_position(j)
-            event = Collision(self.time, i, j, sysid_of(self.sims[i]), sysid_of(self.sims[j]), distance,
-                              (float((ax + bx) / 2), float((ay + by) / 2), float((az + bz) / 2)))
+            event = collision_of(self.time, i, j, sysid_of(self.sims[i]), sysid_of(self.sims[j]), distance,
+                                 self.world_position(i), self.world_position(j))
             self.collisions.append(event)
-            _crash(self.sims[i], event.sysid_b, distance)
-            _crash(self.sims[j], event.sysid_a, distance)
+            crash(self.sims[i], event.sysid_b, distance)
+            crash(self.sims[j], event.sysid_a, distance)
             for listener in self.listeners:
                 listener(event)
 
 
-def _crash(sim: Simulation, other_sysid: int, distance: float) -> None:
+def sweep_axis(points: Sequence[tuple[float, float, float]]) -> int:
+    """The axis (0 east, 1 north) along which ``points`` spread more: the one ``find_overlaps`` sweeps."""
+    spread = [max(p[k] for p in points) - min(p[k] for p in points) for k in (0, 1)]
+    return 0 if spread[0] >= spread[1] else 1
+
+
+def find_overlaps(along: Sequence[float], points_of: Callable[[], Sequence[tuple[float, float, float]]],
+                  radii: Sequence[float], reach: float) -> list[tuple[int, int, float]]:
+    """Pairs (i < j, sorted) of spheres (radii ``radii``, centres ``points_of()``, asked for only when two are
+    within reach along the axis, ``along``: their coordinates on it) that overlap, with the distance between
+    their centres; ``reach`` >= any two radii summed. Sort and sweep: a pair within reach along the axis has
+    every pair between them in the sorted order within reach too, so only the points whose next one in the
+    order is within reach start a sweep: a spread-out swarm costs one nearly sorted sort and one pass of N
+    subtractions, instead of N^2 / 2 distances. The pairs found do not depend on the axis."""
+    order = sorted(range(len(along)), key=along.__getitem__)
+    ranked = [along[i] for i in order]
+    starts = [k for k in range(len(ranked) - 1) if ranked[k + 1] - ranked[k] < reach]
+    if not starts:
+        return []
+    points, hits = points_of(), []
+    for k in starts:
+        i = order[k]
+        pi = points[i]
+        for m in range(k + 1, len(order)):
+            if ranked[m] - ranked[k] >= reach:
+                break
+            j = order[m]
+            pj = points[j]
+            dx, dy, dz = pj[0] - pi[0], pj[1] - pi[1], pj[2] - pi[2]
+            d2 = dx * dx + dy * dy + dz * dz
+            r = radii[i] + radii[j]
+            if d2 < r * r:
+                hits.append((min(i, j), max(i, j), math.sqrt(d2)))
+    return sorted(hits)
+
+
+def collision_of(time: float, i: int, j: int, sysid_i: int, sysid_j: int, distance: float,
+                 at_i: Sequence[float], at_j: Sequence[float]) -> Collision:
+    """The ``Collision`` of vehicles i < j, whose centres are at ``at_i`` and ``at_j`` (swarm frame, ENU m)."""
+    (ax, ay, az), (bx, by, bz) = at_i, at_j
+    return Collision(time, i, j, sysid_i, sysid_j, distance,
+                     (float((ax + bx) / 2), float((ay + by) / 2), float((az + bz) / 2)))
+
+
+def crash(sim: Simulation, other_sysid: int, distance: float) -> None:
     """The collision as the controller's crash check handles a crash (``vfc.failsafe.check_crash``): crash
     latched, an EMERGENCY event, the crash failsafe raised, disarmed in the air (the motors stop)."""
     fc = sim.fc
