@@ -7,7 +7,8 @@ time, every default telemetry stream its rate, every request an answer?
 For each N (``N:K``: with ``--workers K``): ``vfc swarm --count N --speedup 1 --duration S --log-dir TMP
 --mavlink udpout:127.0.0.1:P [--workers K]`` in a child process (vehicle k sends to P + 10 k); this process is
 the ground station of every vehicle: it sends each
-a GCS HEARTBEAT once a second and a REQUEST_MESSAGE(AUTOPILOT_VERSION) every 5 s, reads everything, and counts
+a GCS HEARTBEAT once a second and a REQUEST_MESSAGE(AUTOPILOT_VERSION) every 5 s of wall time (none in the last
+2 simulated seconds of the run, whose answers the end would cut off), reads everything, and counts
 per vehicle and message. A stream's rate is its count over the vehicle's simulated time seen on the wire (the
 first to the last ATTITUDE.time_boot_ms), compared with its default rate (``mavlink_bridge.telemetry.STREAMS``).
 The child's real-time factor is the one it prints; its CPU (with its workers') comes from ``wait4``; its peak
@@ -43,6 +44,7 @@ from mavlink_bridge.telemetry import STREAMS  # noqa: E402
 
 TOLERANCE = 0.10
 REQUEST_PERIOD = 5.0
+LAST_REQUEST = 2.0   # simulated s before the end after which no request is sent (its answer would be cut off)
 
 
 def _base_port(count: int) -> int:
@@ -148,8 +150,8 @@ def run(count: int, seconds: float, workers: int = 1, profile: str | None = None
                         s.sendto(beat.pack(packer), peers[k])
             if now >= next_request:
                 next_request = now + REQUEST_PERIOD
-                for k, s in enumerate(socks):
-                    if peers[k] is not None:
+                for k, s in enumerate(socks):   # none in the last LAST_REQUEST s: the answer would come after the end
+                    if peers[k] is not None and times[k] and times[k][-1] < (seconds - LAST_REQUEST) * 1000:
                         msg = mav.MAVLink_command_long_message(k + 1, 1, mav.MAV_CMD_REQUEST_MESSAGE, 0,
                                                                mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION, 0, 0, 0, 0,
                                                                0, 0)

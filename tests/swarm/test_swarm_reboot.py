@@ -1,7 +1,8 @@
 """One vehicle of a ``vfc swarm`` reboots (MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN, param1 = 1, as ArduPilot's
 GCS_Common.cpp handle_preflight_reboot) while the others fly on: a per-vehicle protocol on one clock.
 
-GIVEN ``vfc swarm --count 2 --instance N --speedup 5`` and one pymavlink station per vehicle,
+GIVEN ``vfc swarm --count 2 --instance N --speedup 5`` (in one process, and with ``--workers 2``: each vehicle
+in its own worker process) and one pymavlink station per vehicle,
 WHEN the station of sysid N+2 sets RTL_ALT to 2000 (cm) and then sends the reboot,
 THEN the reboot is ACCEPTED; sysid N+2's clock (time_boot_ms of its GLOBAL_POSITION_INT) restarts below
 RESTARTED_MS while sysid N+1's keeps counting on; sysid N+2 keeps the changed parameter across the reboot
@@ -25,12 +26,13 @@ WAIT = 60.0
 
 
 @pytest.mark.timeout(180)
-def test_one_vehicle_reboots_the_other_flies_on(tmp_path, launch_swarm):
+@pytest.mark.parametrize("workers", [1, 2])
+def test_one_vehicle_reboots_the_other_flies_on(tmp_path, launch_swarm, workers):
     n = free_instance(2)
     sysids = (n + 1, n + 2)
     clients = [MavlinkClient(14550 + 10 * (n + k)) for k in range(2)]
-    swarm = launch_swarm(["--count", "2", "--instance", str(n), "--speedup", "5", "--log-dir",
-                          str(tmp_path / "logs")])
+    swarm = launch_swarm(["--count", "2", "--instance", str(n), "--speedup", "5", "--workers", str(workers),
+                          "--log-dir", str(tmp_path / "logs")])
     try:
         mav = clients[0].mavlink
         for s, c in zip(sysids, clients):

@@ -227,9 +227,10 @@ def _attach(sim, bridge) -> None:
 
 
 class SwarmLoop:
-    """What ``run_paced`` steps for ``vfc swarm``: one swarm tick, then the reboots it asked for, the ADSB pass
-    once a simulated second, and a look at every socket (``SwarmPoll``) at most once per RECEIVE_PERIOD of
-    wall time while stepping (a datagram waits at most that long, as a lone bridge's)."""
+    """What ``run_paced`` steps for ``vfc swarm``: one swarm tick, the ADSB pass once a simulated second, and a
+    look at every socket (``SwarmPoll``) at most once per RECEIVE_PERIOD of wall time while stepping (a datagram
+    waits at most that long, as a lone bridge's), then the reboots asked for; the paced loop's idle looks at the
+    sockets too (``idle``)."""
 
     def __init__(self, swarm: Swarm, members: list[_Member], out, adsb: bool, poll: SwarmPoll) -> None:
         self.swarm, self.members, self.out, self.adsb, self.poll = swarm, members, out, adsb, poll
@@ -248,8 +249,6 @@ class SwarmLoop:
         swarm = self.swarm
         swarm.step()
         self.after_step()
-        if any(m.bridge.reboot_requested for m in self.members):
-            self._reboots()
         if self.adsb and swarm.tick % self._adsb_ticks == 0:
             for m, traffic in zip(self.members, traffic_of(swarm)):
                 send_traffic(m.bridge, traffic)
@@ -257,6 +256,18 @@ class SwarmLoop:
         if now - self._last_poll >= RECEIVE_PERIOD:
             self._last_poll = now
             self.poll.wait(0.0)
+            self.check_reboots()
+
+    def idle(self, seconds: float) -> None:
+        """The paced loop's sleep: wait up to ``seconds`` of wall time on every socket, then the reboots."""
+        self.poll.wait(seconds)
+        self.check_reboots()
+
+    def check_reboots(self) -> None:
+        """Reboot the vehicles whose bridge was asked to (a MAVLink request: asked for in a receiving round, so
+        looked for after the sockets, not after every tick)."""
+        if any(m.bridge.reboot_requested for m in self.members):
+            self._reboots()
 
     def after_step(self) -> None:
         """What follows the swarm's tick before the reboots: nothing in one process (a sharded swarm's
@@ -318,7 +329,7 @@ def run_swarm(opts: SwarmOptions, out=sys.stdout, ports_of: Callable[[int], tupl
     end = opts.base.duration
     wall0 = time.monotonic()
     try:
-        run_paced(loop, pacer, lambda: stop["now"] or (end is not None and swarm.time >= end), loop.poll.wait,
+        run_paced(loop, pacer, lambda: stop["now"] or (end is not None and swarm.time >= end), loop.idle,
                   wake_period=lambda: SWARM_WAKE_PERIOD)
     except KeyboardInterrupt:
         pass

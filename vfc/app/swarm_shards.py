@@ -176,7 +176,7 @@ def _worker(opts: SwarmOptions, first: int, stop: int, conn: Connection, ports_o
         end = opts.base.duration
         try:
             run_paced(loop, Pacer(opts.base.speedup), lambda: loop.stop or (end is not None and swarm.time >= end),
-                      loop.poll.wait, wake_period=lambda: SWARM_WAKE_PERIOD)
+                      loop.idle, wake_period=lambda: SWARM_WAKE_PERIOD)
         finally:
             loop.poll.close()
             close_members(members, None)
