@@ -1,9 +1,12 @@
 """A swarm in one process (``vfc swarm``'s loop, ``vfc.app.swarm.run_swarm``) against N separate ``vfc run``
 processes: real-time factor, CPU per vehicle, memory per added vehicle.
 
-    .venv/bin/python benchmarks/bench_swarm.py [--sizes 1,10,30,100] [--processes 1,10,30,100] [--seconds 30]
-                                               [--paced-seconds 20] [--paced-counts 10,100] [--no-write]
+    .venv/bin/python benchmarks/bench_swarm.py [--sizes 1,10,30,100,100:2] [--processes 1,10,30,100]
+                                               [--seconds 30] [--paced-seconds 20] [--paced-counts 10,100,100:2]
+                                               [--no-write]
 
+A size ``N:K`` is a swarm of N sharded across K worker processes (``vfc swarm --workers K``); its CPU is the
+child's and its workers', its peak RSS the largest sum over the child and its workers (sampled from /proc).
 Every configuration runs in a fresh child process (so its peak RSS, ``ru_maxrss`` from ``wait4``, is its own),
 headless and unlogged: each vehicle has its full MAVLink bridge streaming its default telemetry to one sink
 socket nobody reads (no ground station answers, so nothing is requested), at ``--speedup max``. Rows:
@@ -37,23 +40,34 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from proctree import wait_sampling  # noqa: E402
 from report import machine_lines, write_section  # noqa: E402
 
 
-def _child_swarm(count: int, seconds: float, speedup: float, sink: int) -> None:
+def _cpu() -> float:
+    """CPU seconds of this process and of the children it waited for (a sharded swarm's workers)."""
+    import resource
+
+    me, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
+
+
+def _child_swarm(count: int, seconds: float, speedup: float, sink: int, workers: int = 1) -> None:
     """Run a swarm of ``count`` for 0.01 simulated s twice (a warm-up, then the start: building the vehicles and
     their bridges), then a fresh one for ``seconds``; print the last's figures less the start's (one JSON line)."""
     import io
 
     from vfc.app.options import RunOptions
     from vfc.app.swarm import SwarmOptions, run_swarm
+    from vfc.app.swarm_shards import run_sharded
 
     figures = []
     for duration in (0.01, 0.01, seconds):   # the first only warms up (lazy imports, dialect tables)
-        opts = SwarmOptions(base=RunOptions(no_log=True, speedup=speedup, duration=duration), count=count)
-        c0, t0 = time.process_time(), time.perf_counter()
-        run_swarm(opts, out=io.StringIO(), ports_of=lambda _i: (sink,))
-        figures.append((time.process_time() - c0, time.perf_counter() - t0))
+        opts = SwarmOptions(base=RunOptions(no_log=True, speedup=speedup, duration=duration), count=count,
+                            workers=workers)
+        c0, t0 = _cpu(), time.perf_counter()
+        (run_sharded if workers > 1 else run_swarm)(opts, out=io.StringIO(), ports_of=lambda _i: (sink,))
+        figures.append((_cpu() - c0, time.perf_counter() - t0))
     _, (cpu0, wall0), (cpu, wall) = figures
     print(json.dumps({"cpu": cpu - cpu0, "wall": wall - wall0, "sim": seconds - 0.01, "start_cpu": cpu0}))
 
@@ -83,19 +97,30 @@ def _load() -> str:
         return "unknown"
 
 
-def swarm_run(count: int, seconds: float, speedup: float = math.inf) -> dict[str, float]:
-    """One swarm in a child process: its wall, CPU (in-loop and whole child), peak RSS."""
+def _config(text: str) -> tuple[int, int]:
+    """``N`` or ``N:K`` -> (vehicles, worker processes)."""
+    n, _, k = text.partition(":")
+    return int(n), int(k or 1)
+
+
+def swarm_run(count: int, seconds: float, speedup: float = math.inf, workers: int = 1) -> dict[str, float]:
+    """One swarm in a child process: its wall, CPU (in-loop and whole child, with its workers), peak RSS (summed
+    over its workers)."""
     sink = _sink()
     t0 = time.perf_counter()
     p = subprocess.Popen([sys.executable, __file__, "--child", str(count), str(seconds),
-                          "max" if math.isinf(speedup) else str(speedup), str(sink.getsockname()[1])],
+                          "max" if math.isinf(speedup) else str(speedup), str(sink.getsockname()[1]), str(workers)],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    ((cpu_all, rss),) = _wait_all([p])
+    status, usage, rss, pss = wait_sampling(p.pid)
+    p.returncode = os.waitstatus_to_exitcode(status)
+    if p.returncode != 0:
+        raise RuntimeError(f"child {p.args} exited {p.returncode}: {p.stderr.read() if p.stderr else ''}")
     wall_all = time.perf_counter() - t0
     sink.close()
     inner = json.loads(p.stdout.read().strip().splitlines()[-1])
-    return {"n": count, "sim": inner["sim"], "wall": inner["wall"], "cpu": inner["cpu"], "cpu_all": cpu_all,
-            "start_cpu": inner["start_cpu"], "wall_all": wall_all, "rss_kib": rss}
+    return {"n": count, "workers": workers, "sim": inner["sim"], "wall": inner["wall"], "cpu": inner["cpu"],
+            "cpu_all": usage.ru_utime + usage.ru_stime, "start_cpu": inner["start_cpu"], "wall_all": wall_all,
+            "rss_kib": rss, "pss_kib": pss}
 
 
 def processes_run(count: int, seconds: float) -> dict[str, float]:
@@ -115,25 +140,26 @@ def processes_run(count: int, seconds: float) -> dict[str, float]:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--sizes", default="1,10,30,100")
+    parser.add_argument("--sizes", default="1,10,30,100,100:2", help="swarm sizes, N or N:K (K worker processes)")
     parser.add_argument("--processes", default="1,10,30,100")
     parser.add_argument("--seconds", type=float, default=30.0, help="simulated seconds per run")
     parser.add_argument("--paced-seconds", type=float, default=20.0, help="wall seconds of the paced swarm")
-    parser.add_argument("--paced-counts", default="10,100", help="sizes of the paced swarms")
+    parser.add_argument("--paced-counts", default="10,100,100:2", help="sizes of the paced swarms (N or N:K)")
     parser.add_argument("--no-write", action="store_true")
-    parser.add_argument("--child", nargs=4, help=argparse.SUPPRESS)
+    parser.add_argument("--child", nargs=5, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.child:
-        n, seconds, speed, sink = args.child
-        _child_swarm(int(n), float(seconds), math.inf if speed == "max" else float(speed), int(sink))
+        n, seconds, speed, sink, workers = args.child
+        _child_swarm(int(n), float(seconds), math.inf if speed == "max" else float(speed), int(sink), int(workers))
         return 0
-    sizes = [int(s) for s in args.sizes.split(",")]
+    sizes = [_config(s) for s in args.sizes.split(",")]
     load_before = _load()
-    swarms = [swarm_run(n, args.seconds) for n in sizes]
+    swarms = [swarm_run(n, args.seconds, workers=k) for n, k in sizes]
     counts = [int(s) for s in args.processes.split(",")]
     starts = {n: processes_run(n, 0.0) for n in counts}
     separate = [processes_run(n, args.seconds) for n in counts]
-    paced_runs = [swarm_run(int(n), args.paced_seconds, speedup=1.0) for n in args.paced_counts.split(",")]
+    paced_runs = [swarm_run(n, args.paced_seconds, speedup=1.0, workers=k)
+                  for n, k in map(_config, args.paced_counts.split(","))]
     one = swarms[0]
     load_after = _load()
     lines = [
@@ -153,11 +179,19 @@ def main() -> int:
         "at real time | peak RSS | RSS per added vehicle |",
         "|---|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
+    def what(r: dict, how: str) -> str:
+        return f"swarm, {'one process' if r['workers'] == 1 else str(r['workers']) + ' worker processes'}, {how}"
+
+    def memory(r: dict) -> str:
+        if r["workers"] == 1:
+            return f"{r['rss_kib'] / 1024:.0f} MB"
+        return f"{r['rss_kib'] / 1024:.0f} MB summed ({r['pss_kib'] / 1024:.0f} MB PSS)"
+
     for r in swarms:
-        added = "-" if r["n"] == one["n"] else f"{(r['rss_kib'] - one['rss_kib']) / (r['n'] - one['n']) / 1024:.2f} MB"
-        lines.append(f"| swarm, one process, max speed | {r['n']} | {r['sim']:g} | {r['wall']:.2f} | "
+        added = "-" if r is one else f"{(r['rss_kib'] - one['rss_kib']) / (r['n'] - one['n']) / 1024:.2f} MB"
+        lines.append(f"| {what(r, 'max speed')} | {r['n']} | {r['sim']:g} | {r['wall']:.2f} | "
                      f"{r['sim'] / r['wall']:.1f}x | {r['n'] * r['sim'] / r['wall']:.1f} | "
-                     f"{r['cpu'] / (r['n'] * r['sim']):.2%} | {r['rss_kib'] / 1024:.0f} MB | {added} |")
+                     f"{r['cpu'] / (r['n'] * r['sim']):.2%} | {memory(r)} | {added} |")
     for r in separate:
         net = (r["cpu"] - starts[r["n"]]["cpu"]) / (r["n"] * r["sim"])
         lines.append(f"| {r['n']} separate `vfc run` processes, max speed | {r['n']} | {r['sim']:g} | "
@@ -165,10 +199,10 @@ def main() -> int:
                      f"{r['cpu'] / (r['n'] * r['sim']):.2%} ({net:.2%} without start-up) | "
                      f"{r['rss_kib'] / 1024:.0f} MB each | {r['rss_kib'] / 1024:.0f} MB |")
     for paced in paced_runs:
-        lines.append(f"| paced swarm, `--speedup 1` | {paced['n']} | {paced['sim']:g} | {paced['wall']:.2f} | "
+        lines.append(f"| {what(paced, '`--speedup 1`')} | {paced['n']} | {paced['sim']:g} | {paced['wall']:.2f} | "
                      f"{paced['sim'] / paced['wall']:.2f}x | {paced['n'] * paced['sim'] / paced['wall']:.1f} | "
-                     f"{paced['cpu'] / (paced['n'] * paced['sim']):.2%} | {paced['rss_kib'] / 1024:.0f} MB | - |")
-    by_n = {r["n"]: r for r in swarms}
+                     f"{paced['cpu'] / (paced['n'] * paced['sim']):.2%} | {memory(paced)} | - |")
+    by_n = {r["n"]: r for r in swarms if r["workers"] == 1}
     ratios = []
     for r in separate:
         s = by_n.get(r["n"])
@@ -179,25 +213,28 @@ def main() -> int:
                           f"{s['rss_kib'] / 1024 / s['n']:.1f} MB (the swarm's peak RSS / N)")
     lines += ["", "Start-up, not in the figures above except where said: one `vfc run` (imports, building the "
                   f"vehicle, 0.01 simulated s) {starts[counts[0]]['cpu'] / counts[0]:.2f} s CPU; a swarm's vehicles "
-                  "and bridges, after the imports: " + ", ".join(f"N = {r['n']} {r['start_cpu']:.2f} s CPU"
-                                                                 for r in swarms) + ".",
-              "", *[f"- {t}" for t in ratios], "",
-              "Targets of issue 15 (100 vehicles at real time: a swarm real-time factor >= 1.0 at N = 100; <= 1% "
-              "of a core and <= 4 MB per vehicle): "
-              + (f"N = 100 at {by_n[100]['sim'] / by_n[100]['wall']:.2f}x, "
-                 f"{by_n[100]['cpu'] / (100 * by_n[100]['sim']):.2%} of a core per vehicle, "
-                 f"{(by_n[100]['rss_kib'] - one['rss_kib']) / 99 / 1024:.2f} MB per added vehicle"
-                 if 100 in by_n else "N = 100 not run") + "."]
-    lines += ["", "How to read it: on a machine this loaded the wall-clock columns measure the other sessions as much "
-              "as the swarm (a swarm of 100 got a fraction of one core); the CPU columns are the swarm's own. "
-              "One process uses at most one core, so the swarm's real-time factor at N is at most 1 / (N x its CPU "
-              "per vehicle at real time): about 1 / (N x 2 %), N = 50 on an idle core. What a swarm vehicle "
-              "costs is almost all its own tick (sensors, estimator, controller, its bridge's round, its log); "
-              "the swarm's own work (one poll over every socket, the shared wind, the sort-and-sweep collision "
-              "check) is a few percent of it, so the per-vehicle CPU does not fall with N (it rises a little "
-              "with N as the caches hold fewer vehicles' state). What the swarm saves is the per-process "
-              "start-up (about a second of CPU for imports) and memory: about 1.2-2 MB per added vehicle against "
-              "a whole interpreter per `vfc run`."]
+                  "and bridges (and workers), after the imports: "
+                  + ", ".join(f"N = {r['n']}{'' if r['workers'] == 1 else ':' + str(r['workers'])} "
+                              f"{r['start_cpu']:.2f} s CPU" for r in swarms) + ".",
+              "", *[f"- {t}" for t in ratios], ""]
+    targets = [r for r in paced_runs if r["n"] == 100]
+    lines.append("Targets of issue 15 at N = 100 (a real-time factor >= 1.0 paced; <= 1% of a core and <= 4 MB per "
+                 "vehicle): " + ("; ".join(
+                     f"{r['workers']} process(es): {r['sim'] / r['wall']:.2f}x "
+                     f"({'met' if r['sim'] / r['wall'] >= 0.995 else 'not met'}), "
+                     f"{r['cpu'] / (100 * r['sim']):.2%} of a core per vehicle "
+                     f"({'met' if r['cpu'] / (100 * r['sim']) <= 0.01 else 'not met'}), "
+                     f"{(r['rss_kib'] - one['rss_kib']) / 99 / 1024:.2f} MB per added vehicle "
+                     f"({'met' if (r['rss_kib'] - one['rss_kib']) / 99 / 1024 <= 4 else 'not met'})"
+                     for r in targets) if targets else "no paced swarm of 100 run") + ".")
+    lines += ["", "How to read it: the wall-clock columns measure the other sessions' load as much as the swarm; "
+              "the CPU columns are the swarm's own (a sharded swarm's: its workers' and coordinator's). One "
+              "process uses at most one core, so a one-process swarm's real-time factor at N is at most "
+              "1 / (N x its CPU per vehicle at real time); `--workers K` spreads the vehicles over K cores. "
+              "A sharded swarm's memory is summed over its processes, and includes one interpreter per worker: "
+              "its RSS counts the pages the forked workers share with the coordinator once per process (an "
+              "upper bound), its PSS (proportional set size) once; the RSS per added vehicle of a sharded row "
+              "is from the summed RSS."]
     text = "\n".join(lines)
     print(text)
     if not args.no_write:

@@ -13,7 +13,8 @@ per vehicle and message. A stream's rate is its count over the vehicle's simulat
 first to the last ATTITUDE.time_boot_ms), compared with its default rate (``mavlink_bridge.telemetry.STREAMS``).
 The child's real-time factor is the one it prints; its CPU (with its workers') comes from ``wait4``; its peak
 RSS is the largest sum over the child and its workers of their resident memory, sampled every second from
-/proc. The ground station's own CPU (this process, on the same cores) and the 1-minute load average at the
+/proc (forked workers' shared pages counted once per process; the PSS beside it counts them once). The ground
+station's own CPU (this process, on the same cores) and the 1-minute load average at the
 start and end of each run are reported beside them. ``--profile FILE`` runs the (first) child under cProfile.
 
 Results go to BENCHMARKS.md, section "## Swarm with ground stations".
@@ -37,6 +38,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 os.environ["MAVLINK20"] = "1"
 
+from proctree import load_average, tree_pss_kib, tree_rss_kib  # noqa: E402
 from pymavlink.dialects.v20 import ardupilotmega as mav  # noqa: E402
 from report import machine_lines, write_section  # noqa: E402
 
@@ -62,30 +64,6 @@ def _base_port(count: int) -> int:
             for s in socks:
                 s.close()
     raise RuntimeError("no free port range")
-
-
-def _load() -> str:
-    try:
-        return Path("/proc/loadavg").read_text().split()[0]
-    except OSError:
-        return "?"
-
-
-def _tree_rss_kib(pid: int) -> int:
-    """Resident memory of ``pid`` and its children (a sharded swarm's workers) [KiB], from /proc."""
-    total = 0
-    try:
-        kids = Path(f"/proc/{pid}/task/{pid}/children").read_text().split()
-    except OSError:
-        kids = []
-    for p in [pid, *map(int, kids)]:
-        try:
-            for line in Path(f"/proc/{p}/status").read_text().splitlines():
-                if line.startswith("VmRSS:"):
-                    total += int(line.split()[1])
-        except OSError:
-            pass
-    return total
 
 
 def run(count: int, seconds: float, workers: int = 1, profile: str | None = None) -> dict:
@@ -116,8 +94,8 @@ def run(count: int, seconds: float, workers: int = 1, profile: str | None = None
                                   *(["--workers", str(workers)] if workers > 1 else [])],
                                  stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=logs)
         packer = mav.MAVLink(None, 255, 190)
-        gcs_cpu0, wall0, load0 = time.process_time(), time.monotonic(), _load()
-        peak_rss, next_rss = 0, time.monotonic()
+        gcs_cpu0, wall0, load0 = time.process_time(), time.monotonic(), load_average()
+        peak_rss, peak_pss, next_rss = 0, 0, time.monotonic()
         next_beat = next_request = time.monotonic() + 1.0
         while True:
             pid, status, usage = os.wait4(child.pid, os.WNOHANG)   # not child.poll(): it would reap the usage
@@ -141,7 +119,8 @@ def run(count: int, seconds: float, workers: int = 1, profile: str | None = None
             now = time.monotonic()
             if now >= next_rss:
                 next_rss = now + 1.0
-                peak_rss = max(peak_rss, _tree_rss_kib(child.pid))
+                peak_rss = max(peak_rss, tree_rss_kib(child.pid))
+                peak_pss = max(peak_pss, tree_pss_kib(child.pid))
             if now >= next_beat:
                 next_beat = now + 1.0
                 beat = mav.MAVLink_heartbeat_message(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3)
@@ -157,7 +136,7 @@ def run(count: int, seconds: float, workers: int = 1, profile: str | None = None
                                                                0, 0)
                         s.sendto(msg.pack(packer), peers[k])
                         requests[k] += 1
-        gcs_cpu, wall, load1 = time.process_time() - gcs_cpu0, time.monotonic() - wall0, _load()
+        gcs_cpu, wall, load1 = time.process_time() - gcs_cpu0, time.monotonic() - wall0, load_average()
         out = child.stdout.read() if child.stdout else ""
     for s in socks:
         s.close()
@@ -177,7 +156,8 @@ def run(count: int, seconds: float, workers: int = 1, profile: str | None = None
             if err > worst[0]:
                 worst = (err, f"sysid {k + 1} {name} {measured:.2f}/s of {rate:g}/s")
     return {"n": count, "sim": seconds, "rtf": rtf, "cpu": usage.ru_utime + usage.ru_stime,
-            "rss": max(peak_rss, usage.ru_maxrss) / 1024, "workers": workers, "load": (load0, load1),
+            "rss": max(peak_rss, usage.ru_maxrss) / 1024, "pss": peak_pss / 1024, "workers": workers,
+            "load": (load0, load1),
             "within": within, "total": total, "worst": worst,
             "requests": sum(requests), "answers": sum(answers), "status": status,
             "gcs_cpu": gcs_cpu, "wall": wall}
@@ -212,7 +192,8 @@ def main() -> int:
     for r in results:
         lines.append(f"| {r['n']} | {r['workers']} | {r['sim']:g} | {r['wall']:.1f} | {r['rtf']:.2f}x | "
                      f"{r['cpu'] / (r['n'] * r['sim']):.2%} | {r['gcs_cpu'] / r['wall']:.1%} of a core | "
-                     f"{r['rss']:.0f} MB | {r['within']} of {r['total']} | {r['answers']} of {r['requests']} | "
+                     f"{r['rss']:.0f} MB ({r['pss']:.0f} MB PSS) | {r['within']} of {r['total']} | "
+                     f"{r['answers']} of {r['requests']} | "
                      f"{r['worst'][1]} ({r['worst'][0]:.1%} off) | {r['load'][0]}, {r['load'][1]} |")
     text = "\n".join(lines)
     print(text)
