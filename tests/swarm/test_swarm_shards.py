@@ -12,7 +12,9 @@
   STATUSTEXT (EMERGENCY) and sees it disarm; and ``vfc swarm --resim`` of the two logs re-simulates the run
   in one process bit for bit, the collision included. With ``--adsb`` a vehicle of worker 0 reports the
   vehicle of worker 1 as ADSB_VEHICLE.
-* Bad combinations are refused before any vehicle starts: more workers than vehicles; ``--shared-port``.
+* Bad combinations are refused before any vehicle starts: more workers than vehicles; ``--shared-port``. A
+  port in use by a vehicle of worker 1 is the error of one process (exit 2, naming the URL and port), and
+  worker 0, which had started, ends too (the command returns; its port is free again).
 """
 
 from __future__ import annotations
@@ -57,6 +59,32 @@ def test_bad_worker_options_are_refused(capsys, argv, message):
         code = stop.code
     assert code == 2
     assert message in capsys.readouterr().err
+
+
+@pytest.mark.timeout(120)
+def test_a_port_in_use_in_one_worker_is_an_error_and_every_worker_ends(tmp_path):
+    taken, port = _sink_port()   # vehicle 1's udpin port (port + 10 for the swarm's vehicle 1)
+    taken.close()
+    blocker = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        blocker.bind(("127.0.0.1", port + 10))
+    except OSError:
+        blocker.close()
+        pytest.skip(f"port {port + 10} is someone else's")
+    try:
+        run = subprocess.run([sys.executable, "-m", "vfc", "swarm", "--count", "2", "--workers", "2", "--no-log",
+                              "--speedup", "max", "--mavlink", f"udpin:127.0.0.1:{port}"], capture_output=True,
+                             text=True, timeout=100)
+    finally:
+        blocker.close()
+    assert run.returncode == 2, run.stdout + run.stderr
+    assert f"--mavlink udpin:127.0.0.1:{port + 10}: UDP port {port + 10} on 127.0.0.1 is in use" in run.stderr, \
+        run.stderr
+    free = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        free.bind(("127.0.0.1", port))   # worker 0 closed its vehicle's link on the way out
+    finally:
+        free.close()
 
 
 def _sink_port() -> tuple[socket.socket, int]:

@@ -151,9 +151,14 @@ class _ShardLoop(SwarmLoop):
                            for i in wanted]
 
 
-def _worker(opts: SwarmOptions, first: int, stop: int, conn: Connection, ports_of, out) -> None:
+def _worker(opts: SwarmOptions, first: int, stop: int, conn: Connection, ports_of, out,
+            inherited: list[Connection]) -> None:
     """One worker process: build and start vehicles ``first``..``stop - 1``, tell the coordinator, wait for its
-    start, run to the end (its duration or the coordinator's stop), then close and say so."""
+    start, run to the end (its duration or the coordinator's stop), then close and say so. ``inherited``: the
+    coordinator's ends of the pipes (this one's and the earlier workers'), which the fork copied: closed here,
+    so that the coordinator's closing its end is the end of the pipe (EOF) for the worker."""
+    for end in inherited:
+        end.close()
     signal.signal(signal.SIGINT, signal.SIG_IGN)    # the coordinator decides when the swarm stops
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     from mavlink_bridge.dialect import dialect_named
@@ -270,7 +275,8 @@ def run_sharded(opts: SwarmOptions, out=sys.stdout, ports_of: Callable[[int], tu
     procs: list[multiprocessing.process.BaseProcess] = []
     for sl in slices:
         mine, theirs = context.Pipe()
-        worker = context.Process(target=_worker, args=(opts, sl.start, sl.stop, theirs, ports_of, out),
+        worker = context.Process(target=_worker, args=(opts, sl.start, sl.stop, theirs, ports_of, out,
+                                                       [*conns, mine]),
                                name=f"vfc-swarm-worker-{len(procs)}")
         worker.start()
         theirs.close()
