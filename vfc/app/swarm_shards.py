@@ -157,8 +157,8 @@ def _worker(opts: SwarmOptions, first: int, stop: int, conn: Connection, ports_o
     start, run to the end (its duration or the coordinator's stop), then close and say so. ``inherited``: the
     coordinator's ends of the pipes (this one's and the earlier workers'), which the fork copied: closed here,
     so that the coordinator's closing its end is the end of the pipe (EOF) for the worker."""
-    for end in inherited:
-        end.close()
+    for copied in inherited:
+        copied.close()
     signal.signal(signal.SIGINT, signal.SIG_IGN)    # the coordinator decides when the swarm stops
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     from mavlink_bridge.dialect import dialect_named
