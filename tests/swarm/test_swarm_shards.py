@@ -10,7 +10,8 @@
   vehicle's port takes it off to 8 m and sends both to the point between them, THEN the coordinator prints the
   collision of sysid N+1 and N+2, each station hears its vehicle's "Crash: collision with vehicle ..."
   STATUSTEXT (EMERGENCY) and sees it disarm; and ``vfc swarm --resim`` of the two logs re-simulates the run
-  in one process bit for bit, the collision included. With ``--adsb`` a vehicle of worker 0 reports the
+  in one process bit for bit, the collision included (at the default ``--barrier-ticks 8`` and at 3, whose
+  barriers do not fall on the once-a-second ADSB ticks). With ``--adsb`` a vehicle of worker 0 reports the
   vehicle of worker 1 as ADSB_VEHICLE.
 * Bad combinations are refused before any vehicle starts: more workers than vehicles; ``--shared-port``. A
   port in use by a vehicle of worker 1 is the error of one process (exit 2, naming the URL and port), and
@@ -138,13 +139,16 @@ def _fly_up(c: MavlinkClient, sysid: int, detail) -> None:
 
 @pytest.mark.protocol
 @pytest.mark.timeout(600)
-def test_vehicles_of_two_workers_collide_see_each_other_and_resimulate_exactly(tmp_path, launch_swarm):
+@pytest.mark.parametrize("barrier_ticks", ["8", "3"])
+def test_vehicles_of_two_workers_collide_see_each_other_and_resimulate_exactly(tmp_path, launch_swarm,
+                                                                               barrier_ticks):
     n = free_instance(2)
     sysids = (n + 1, n + 2)
     clients = [MavlinkClient(14550 + 10 * (n + k)) for k in range(2)]
     logdir = tmp_path / "logs"
     swarm = launch_swarm(["--count", "2", "--workers", "2", "--instance", str(n), "--param", "VFC_EST_TRUTH=1",
-                          "--adsb", "--wind", "2,45,0.5", "--seed", "3", "--speedup", "3", "--log-dir", str(logdir)])
+                          "--adsb", "--wind", "2,45,0.5", "--seed", "3", "--speedup", "3", "--log-dir", str(logdir),
+                          "--barrier-ticks", barrier_ticks])
     detail = swarm.describe
     try:
         wait_for(lambda: "worker 1: sysid" in swarm.output(), WAIT, "the workers started", detail)

@@ -42,7 +42,7 @@ log = logging.getLogger("vfc")
 DEFAULT_OFFSET_LINE = (90.0, 5.0)   # bearing deg, spacing m: a line to the east, 5 m apart
 SWARM_WAKE_PERIOD = 0.02   # s of wall time between the paced swarm's wakes that no datagram makes sooner
 RECEIVE_PERIOD = 0.001     # s of wall time between looks at the sockets while the swarm steps
-SYNC_TICKS = 8             # controller ticks between a sharded swarm's barriers: 50 Hz at a 400 Hz controller
+BARRIER_TICKS = 8          # controller ticks between a sharded swarm's barriers: 50 Hz at a 400 Hz controller
 
 
 @dataclass
@@ -59,6 +59,7 @@ class SwarmOptions:
         adsb: each vehicle reports the others to its ground stations as ADSB_VEHICLE (``mavlink_bridge.adsb``).
         shared_port: a udpin port on 127.0.0.1 for all vehicles, routed by target sysid (``mavlink_bridge.router``).
         workers: processes the swarm is sharded across (``vfc.app.swarm_shards``; 1 = this process).
+        barrier_ticks: controller ticks between the workers' lockstep barriers, where collisions are checked.
     """
 
     base: RunOptions = field(default_factory=RunOptions)
@@ -70,6 +71,7 @@ class SwarmOptions:
     adsb: bool = False
     shared_port: int | None = None
     workers: int = 1
+    barrier_ticks: int = BARRIER_TICKS
 
 
 def offsets_of(opts: SwarmOptions) -> list[Offset]:
@@ -153,8 +155,8 @@ def build_swarm(opts: SwarmOptions) -> tuple[Swarm, list[RunOptions]]:
 
 def collision_period_of(opts: SwarmOptions) -> int:
     """Controller ticks between the swarm's collision checks: every tick in one process; with ``--workers`` > 1
-    every barrier (``vfc.app.swarm_shards.SYNC_TICKS``), so one process re-simulates a sharded run exactly."""
-    return SYNC_TICKS if opts.workers > 1 else 1
+    every barrier (``barrier_ticks``), so one process re-simulates a sharded run exactly."""
+    return opts.barrier_ticks if opts.workers > 1 else 1
 
 
 # --- vfc swarm ------------------------------------------------------------------------------------------

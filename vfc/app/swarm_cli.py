@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import argparse
 
-from vfc.app.swarm import DEFAULT_OFFSET_LINE, SwarmOptions, run_swarm
+from vfc.app.swarm import BARRIER_TICKS, DEFAULT_OFFSET_LINE, SwarmOptions, run_swarm
 from vfc.sitl.placement import PlacementError, parse_offset_line
 
 OVERRIDE_KEYS = ("airframe", "params", "seed")
@@ -85,8 +85,12 @@ def add_swarm_command(sub, add_sim_options, add_vehicle_options, options_of, int
 
     p.add_argument("--workers", type=int_range("--workers", 1, 64), default=1, metavar="K",
                    help="shard the swarm across K worker processes (contiguous slices of the vehicles, one clock, "
-                        "a lockstep barrier every 8 controller ticks where collisions are checked; not with "
-                        "--shared-port; README: Swarms)")
+                        "a lockstep barrier every --barrier-ticks controller ticks where collisions are checked; "
+                        "not with --shared-port; README: Swarms)")
+    p.add_argument("--barrier-ticks", type=int_range("--barrier-ticks", 1, 400), default=BARRIER_TICKS, metavar="T",
+                   help=f"with --workers: controller ticks between the workers' barriers and collision checks "
+                        f"(default {BARRIER_TICKS}: 20 ms at 400 Hz; 1 = every tick, as one process, at a "
+                        "barrier's cost each tick)")
     p.add_argument("--resim", nargs="+", default=None, metavar="LOG",
                    help="re-simulate a vfc swarm run from its logs (one per vehicle) and compare every vehicle's "
                         "logged state bit for bit: exit 0 on a match, 1 at the first divergence")
@@ -97,7 +101,8 @@ def add_swarm_command(sub, add_sim_options, add_vehicle_options, options_of, int
             overrides.setdefault(instance, {}).update(values)
         return SwarmOptions(base=options_of(args), count=args.count, offset_line=args.offset_line,
                             swarm_file=args.swarm_file, overrides=overrides, collisions=not args.no_collisions,
-                            adsb=args.adsb, shared_port=args.shared_port, workers=args.workers)
+                            adsb=args.adsb, shared_port=args.shared_port, workers=args.workers,
+                            barrier_ticks=args.barrier_ticks)
 
     def run(args: argparse.Namespace) -> int:
         if args.resim:

@@ -4,14 +4,15 @@ Worker w owns a contiguous slice of the vehicles (``shard_slices``) with their s
 and logs, and steps them on the swarm's clock as ``vfc swarm`` does in one process: the same per-vehicle
 options, home, seed and links; the world's wind a ``SharedWind`` of the same model and seed in every worker
 (advanced once per tick in each, so the same gusts at the same tick everywhere, nothing to exchange). Every
-SYNC_TICKS controller ticks the workers meet at a barrier in the coordinator (this process): each sends its
-vehicles' true positions in the swarm frame (and, once a simulated second with ``--adsb``, their transponder
-reports); the coordinator checks collisions over the whole swarm (``vfc.sitl.swarm.find_overlaps``) and
-answers each worker with the crashes of its vehicles, the whole swarm's reports for its ADSB_VEHICLE lists,
-and whether to stop. No worker steps past a barrier before every worker has reached it, so the clocks never
-drift apart, and what couples the vehicles happens at barrier ticks only: the same configuration, seed and
-worker count give the same flight bit for bit, the same as one process with collision checks every SYNC_TICKS
-(``Swarm(collision_period=SYNC_TICKS)``, which is how ``--resim`` re-simulates a sharded run, in one process).
+``--barrier-ticks`` controller ticks (default 8) the workers meet at a barrier in the coordinator (this
+process): each sends its vehicles' true positions in the swarm frame (and, once a simulated second with
+``--adsb``, their transponder reports); the coordinator checks collisions over the whole swarm
+(``vfc.sitl.swarm.find_overlaps``) and answers each worker with the crashes of its vehicles, the whole swarm's
+reports for its ADSB_VEHICLE lists, and whether to stop. No worker steps past a barrier before every worker
+has reached it, so the clocks never drift apart, and what couples the vehicles happens at barrier ticks only:
+the same configuration, seed and worker count give the same flight bit for bit, the same as one process with
+collision checks at the barrier ticks (``Swarm(collision_period=barrier_ticks)``, which is how ``--resim``
+re-simulates a sharded run, in one process).
 
 Each worker paces itself to wall time (one anchor: the coordinator's start) and waits on its own sockets in
 between, so a ground station's message is answered by the worker that owns the vehicle, as in one process. A
@@ -36,7 +37,6 @@ from vfc.app.options import build_simulation
 from vfc.app.pacing import Pacer, run_paced
 from vfc.app.swarm import (
     SWARM_WAKE_PERIOD,
-    SYNC_TICKS,
     SwarmLoop,
     SwarmOptions,
     base_location,
@@ -72,6 +72,8 @@ def check_workers(opts: SwarmOptions) -> None:
         raise ValueError(f"--workers {opts.workers}: must be >= 1")
     if opts.workers > opts.count:
         raise ValueError(f"--workers {opts.workers}: more workers than vehicles (--count {opts.count})")
+    if opts.barrier_ticks < 1:
+        raise ValueError(f"--barrier-ticks {opts.barrier_ticks}: must be >= 1")
     if opts.workers > 1 and opts.shared_port is not None:
         raise ValueError(f"--shared-port {opts.shared_port} cannot be used with --workers {opts.workers}: one "
                          "socket for every vehicle would need its datagrams routed across the worker processes; "
@@ -113,14 +115,14 @@ class _Answer:
 
 class _ShardLoop(SwarmLoop):
     """A worker's slice of the swarm: ``SwarmLoop`` (one tick, reboots, a look at the sockets) with the
-    barrier every SYNC_TICKS controller ticks, before the reboots as one process checks collisions inside its
+    barrier every ``barrier_ticks`` controller ticks, before the reboots as one process checks collisions inside its
     step."""
 
     def __init__(self, swarm: Swarm, members, out, adsb: bool, poll: SwarmPoll, conn: Connection,
-                 first: int) -> None:
+                 first: int, barrier_ticks: int) -> None:
         super().__init__(swarm, members, out, False, poll)
         self.conn, self.first, self.with_adsb, self.stop = conn, first, adsb, False
-        self._sync = SYNC_TICKS * swarm.ctrl_ticks
+        self._sync = barrier_ticks * swarm.ctrl_ticks
         self._adsb_period = self._adsb_ticks
         self._rebooted: list[tuple[int, float, int]] = []
 
@@ -177,7 +179,8 @@ def _worker(opts: SwarmOptions, first: int, stop: int, conn: Connection, ports_o
                    [s.airframe.arm_length for s in swarm.sims], swarm.base_rate, swarm.ctrl_ticks))
         if conn.recv() != "start":
             return
-        loop = _ShardLoop(swarm, members, out, opts.adsb, SwarmPoll([m.bridge for m in members]), conn, first)
+        loop = _ShardLoop(swarm, members, out, opts.adsb, SwarmPoll([m.bridge for m in members]), conn, first,
+                          opts.barrier_ticks)
         end = opts.base.duration
         try:
             run_paced(loop, Pacer(opts.base.speedup), lambda: loop.stop or (end is not None and swarm.time >= end),
