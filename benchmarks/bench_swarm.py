@@ -5,7 +5,8 @@ processes: real-time factor, CPU per vehicle, memory per added vehicle.
                                                [--seconds 30] [--paced-seconds 20] [--paced-counts 10,100,100:2]
                                                [--no-write]
 
-A size ``N:K`` is a swarm of N sharded across K worker processes (``vfc swarm --workers K``); its CPU is the
+A size ``N:K`` is a swarm of N sharded across K worker processes (``vfc swarm --workers K``; ``N:K:T`` with
+``--barrier-ticks T``, default 8); its CPU is the
 child's and its workers', its peak RSS the largest sum over the child and its workers (sampled from /proc).
 Every configuration runs in a fresh child process (so its peak RSS, ``ru_maxrss`` from ``wait4``, is its own),
 headless and unlogged: each vehicle has its full MAVLink bridge streaming its default telemetry to one sink
@@ -52,7 +53,8 @@ def _cpu() -> float:
     return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
 
 
-def _child_swarm(count: int, seconds: float, speedup: float, sink: int, workers: int = 1) -> None:
+def _child_swarm(count: int, seconds: float, speedup: float, sink: int, workers: int = 1,
+                 barrier_ticks: int = 8) -> None:
     """Run a swarm of ``count`` for 0.01 simulated s twice (a warm-up, then the start: building the vehicles and
     their bridges), then a fresh one for ``seconds``; print the last's figures less the start's (one JSON line)."""
     import io
@@ -64,7 +66,7 @@ def _child_swarm(count: int, seconds: float, speedup: float, sink: int, workers:
     figures = []
     for duration in (0.01, 0.01, seconds):   # the first only warms up (lazy imports, dialect tables)
         opts = SwarmOptions(base=RunOptions(no_log=True, speedup=speedup, duration=duration), count=count,
-                            workers=workers)
+                            workers=workers, barrier_ticks=barrier_ticks)
         c0, t0 = _cpu(), time.perf_counter()
         (run_sharded if workers > 1 else run_swarm)(opts, out=io.StringIO(), ports_of=lambda _i: (sink,))
         figures.append((_cpu() - c0, time.perf_counter() - t0))
@@ -97,19 +99,22 @@ def _load() -> str:
         return "unknown"
 
 
-def _config(text: str) -> tuple[int, int]:
-    """``N`` or ``N:K`` -> (vehicles, worker processes)."""
-    n, _, k = text.partition(":")
-    return int(n), int(k or 1)
+def _config(text: str) -> tuple[int, int, int]:
+    """``N``, ``N:K`` or ``N:K:T`` -> (vehicles, worker processes, barrier ticks, default 8)."""
+    parts = [int(x) for x in text.split(":")]
+    n, k, t = [*parts, *(1, 8)[len(parts) - 1:]]
+    return n, k, t
 
 
-def swarm_run(count: int, seconds: float, speedup: float = math.inf, workers: int = 1) -> dict[str, float]:
+def swarm_run(count: int, seconds: float, speedup: float = math.inf, workers: int = 1,
+              barrier_ticks: int = 8) -> dict[str, float]:
     """One swarm in a child process: its wall, CPU (in-loop and whole child, with its workers), peak RSS (summed
     over its workers)."""
     sink = _sink()
     t0 = time.perf_counter()
     p = subprocess.Popen([sys.executable, __file__, "--child", str(count), str(seconds),
-                          "max" if math.isinf(speedup) else str(speedup), str(sink.getsockname()[1]), str(workers)],
+                          "max" if math.isinf(speedup) else str(speedup), str(sink.getsockname()[1]), str(workers),
+                          str(barrier_ticks)],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     status, usage, rss, pss = wait_sampling(p.pid)
     p.returncode = os.waitstatus_to_exitcode(status)
@@ -118,7 +123,8 @@ def swarm_run(count: int, seconds: float, speedup: float = math.inf, workers: in
     wall_all = time.perf_counter() - t0
     sink.close()
     inner = json.loads(p.stdout.read().strip().splitlines()[-1])
-    return {"n": count, "workers": workers, "sim": inner["sim"], "wall": inner["wall"], "cpu": inner["cpu"],
+    return {"n": count, "workers": workers, "barrier": barrier_ticks, "sim": inner["sim"], "wall": inner["wall"],
+            "cpu": inner["cpu"],
             "cpu_all": usage.ru_utime + usage.ru_stime, "start_cpu": inner["start_cpu"], "wall_all": wall_all,
             "rss_kib": rss, "pss_kib": pss}
 
@@ -140,26 +146,28 @@ def processes_run(count: int, seconds: float) -> dict[str, float]:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--sizes", default="1,10,30,100,100:2", help="swarm sizes, N or N:K (K worker processes)")
+    parser.add_argument("--sizes", default="1,10,30,100,100:2",
+                        help="swarm sizes, N, N:K (K worker processes) or N:K:T (a barrier every T ticks)")
     parser.add_argument("--processes", default="1,10,30,100")
     parser.add_argument("--seconds", type=float, default=30.0, help="simulated seconds per run")
     parser.add_argument("--paced-seconds", type=float, default=20.0, help="wall seconds of the paced swarm")
     parser.add_argument("--paced-counts", default="10,100,100:2", help="sizes of the paced swarms (N or N:K)")
     parser.add_argument("--no-write", action="store_true")
-    parser.add_argument("--child", nargs=5, help=argparse.SUPPRESS)
+    parser.add_argument("--child", nargs=6, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.child:
-        n, seconds, speed, sink, workers = args.child
-        _child_swarm(int(n), float(seconds), math.inf if speed == "max" else float(speed), int(sink), int(workers))
+        n, seconds, speed, sink, workers, barrier = args.child
+        _child_swarm(int(n), float(seconds), math.inf if speed == "max" else float(speed), int(sink), int(workers),
+                     int(barrier))
         return 0
     sizes = [_config(s) for s in args.sizes.split(",")]
     load_before = _load()
-    swarms = [swarm_run(n, args.seconds, workers=k) for n, k in sizes]
+    swarms = [swarm_run(n, args.seconds, workers=k, barrier_ticks=t) for n, k, t in sizes]
     counts = [int(s) for s in args.processes.split(",")]
     starts = {n: processes_run(n, 0.0) for n in counts}
     separate = [processes_run(n, args.seconds) for n in counts]
-    paced_runs = [swarm_run(n, args.paced_seconds, speedup=1.0, workers=k)
-                  for n, k in map(_config, args.paced_counts.split(","))]
+    paced_runs = [swarm_run(n, args.paced_seconds, speedup=1.0, workers=k, barrier_ticks=t)
+                  for n, k, t in map(_config, args.paced_counts.split(","))]
     one = swarms[0]
     load_after = _load()
     lines = [
@@ -180,7 +188,9 @@ def main() -> int:
         "|---|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     def what(r: dict, how: str) -> str:
-        return f"swarm, {'one process' if r['workers'] == 1 else str(r['workers']) + ' worker processes'}, {how}"
+        procs = "one process" if r["workers"] == 1 else f"{r['workers']} worker processes, barrier every " \
+            f"{r['barrier']} ticks"
+        return f"swarm, {procs}, {how}"
 
     def memory(r: dict) -> str:
         if r["workers"] == 1:
