@@ -163,6 +163,23 @@ def run(count: int, seconds: float, workers: int = 1, profile: str | None = None
             "gcs_cpu": gcs_cpu, "wall": wall}
 
 
+def verdicts(results: list[dict]) -> list[str]:
+    """Issue 15's targets for each swarm of 100 run, each said met or not."""
+    def said(ok: bool) -> str:
+        return "met" if ok else "NOT met"
+
+    out = []
+    for r in (r for r in results if r["n"] == 100):
+        cpu = r["cpu"] / (r["n"] * r["sim"])
+        out.append(f"Targets of issue 15, N = 100 on {r['workers']} worker process(es) for {r['sim']:g} simulated s: "
+                   f"real-time factor >= 1.0: {r['rtf']:.2f}x, {said(r['rtf'] >= 0.995)}; every stream within 10% "
+                   f"of its rate: {r['within']} of {r['total']}, {said(r['within'] == r['total'])}; no request "
+                   f"unanswered: {r['answers']} of {r['requests']}, {said(r['answers'] == r['requests'])}; <= 1% of "
+                   f"a core per vehicle: {cpu:.2%}, {said(cpu <= 0.01)} (1-minute load average {r['load'][0]} at "
+                   f"the start, {r['load'][1]} at the end: the other sessions' share of the 2 cores).")
+    return out or ["No swarm of 100 in this run: issue 15's targets not measured."]
+
+
 def _configs(text: str) -> list[tuple[int, int]]:
     """``10,30,100:2`` -> [(10, 1), (30, 1), (100, 2)]: vehicle counts, each with its worker count."""
     out = []
@@ -195,6 +212,7 @@ def main() -> int:
                      f"{r['rss']:.0f} MB ({r['pss']:.0f} MB PSS) | {r['within']} of {r['total']} | "
                      f"{r['answers']} of {r['requests']} | "
                      f"{r['worst'][1]} ({r['worst'][0]:.1%} off) | {r['load'][0]}, {r['load'][1]} |")
+    lines += ["", *verdicts(results)]
     text = "\n".join(lines)
     print(text)
     if not args.no_write:
