@@ -228,7 +228,8 @@ def main() -> int:
                               f"{r['start_cpu']:.2f} s CPU" for r in swarms) + ".",
               "", *[f"- {t}" for t in ratios], ""]
     targets = [r for r in paced_runs if r["n"] == 100]
-    lines.append("Targets of issue 15 at N = 100 (a real-time factor >= 1.0 paced; <= 1% of a core and <= 4 MB per "
+    lines.append("Targets of issue 15 at N = 100, here headless and unlogged (with logs and a ground station per "
+                 "vehicle: bench_swarm_gcs.py) (a real-time factor >= 1.0 paced; <= 1% of a core and <= 4 MB per "
                  "vehicle): " + ("; ".join(
                      f"{r['workers']} process(es): {r['sim'] / r['wall']:.2f}x "
                      f"({'met' if r['sim'] / r['wall'] >= 0.995 else 'not met'}), "
