@@ -177,3 +177,30 @@ def test_without_collisions_vehicles_pass_through():
     swarm.run(10.0, until=track)
     assert closest < 0.45 and not swarm.collisions
     assert all(sim.fc.armed and not sim.fc.crashed for sim in swarm.sims)
+
+
+def test_with_collisions_off_vehicles_may_start_overlapping():
+    """collisions=False: overlapping starts are not a placement error (they pass through each other anyway)."""
+    swarm, _ = _swarm(2, offset_line=(0.0, 0.3), collisions=False)
+    swarm.run(0.5)
+    assert len(swarm) == 2 and not swarm.collisions
+
+
+def test_the_sweep_finds_every_overlapping_pair_along_either_axis():
+    """``find_overlaps`` (one process's check and the sharded coordinator's) against all N^2 / 2 distances, for
+    200 spheres of two radii packed in a 20 m x 6 m x 4 m box (so that many overlap), swept along east and
+    along north: the same pairs and distances either way."""
+    import random
+
+    from vfc.sitl.swarm import find_overlaps
+
+    rng = random.Random(7)
+    points = [(rng.uniform(0, 20), rng.uniform(0, 6), rng.uniform(0, 4)) for _ in range(200)]
+    radii = [rng.choice((0.225, 0.365)) for _ in points]
+    brute = sorted((i, j, math.dist(points[i], points[j])) for i in range(len(points))
+                   for j in range(i + 1, len(points)) if math.dist(points[i], points[j]) < radii[i] + radii[j])
+    assert len(brute) > 20
+    for axis in (0, 1):
+        found = find_overlaps([p[axis] for p in points], lambda: points, radii, 2 * max(radii))
+        assert [(i, j) for i, j, _ in found] == [(i, j) for i, j, _ in brute], f"axis {axis}"
+        assert all(abs(d - e) < 1e-12 for (_, _, d), (_, _, e) in zip(found, brute))
