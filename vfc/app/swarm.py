@@ -40,7 +40,8 @@ if TYPE_CHECKING:
 log = logging.getLogger("vfc")
 
 DEFAULT_OFFSET_LINE = (90.0, 5.0)   # bearing deg, spacing m: a line to the east, 5 m apart
-SWARM_WAKE_PERIOD = 0.02   # s of wall time between the paced swarm's wakes that no datagram makes sooner
+SWARM_WAKE_PERIOD = 0.05   # s of wall time between the paced swarm's wakes that no datagram makes sooner: as a
+                           # lone vehicle's (pacing.WAKE_PERIOD); 12 % less CPU per vehicle than 20 ms
 RECEIVE_PERIOD = 0.001     # s of wall time between looks at the sockets while the swarm steps
 BARRIER_TICKS = 8          # controller ticks between a sharded swarm's barriers: 50 Hz at a 400 Hz controller
 
