@@ -238,6 +238,9 @@ def _fly(c: Px4Client, vehicle, kit) -> Flight:
     wait(lambda: c.mission.is_mission_finished(), PHASE_TIMEOUT, "is_mission_finished", c.state)
     m["mission_done"] = sim_now(c)
     v["final_progress"] = c.mission.mission_progress()
+    # is_mission_finished is polled; the progress subscription's 3 of 3 comes on MAVSDK's callback thread,
+    # which a busy machine may run later: wait for it (a missing one still fails, after the timeout)
+    wait(lambda: (3, 3) in c.mission_progress, PHASE_TIMEOUT, "the 3 of 3 mission progress callback", c.state)
     v["progress_log"] = list(c.mission_progress)
     c.mission.clear_mission()
     try:
