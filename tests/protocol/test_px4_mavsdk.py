@@ -59,6 +59,8 @@ MISSION_SPEED = 5.0        # m/s of every mission item
 ALT_TOL = 0.6              # m: the truth's altitude at a hold vs the altitude asked for (estimator + baro)
 ARRIVE_TOL = 1.5           # m: how close the truth must come to a goto or setpoint target
 SPEED_TOL = 0.45           # m/s: the truth's steadiest speed on a leg vs the speed asked for
+CAPPED_LEG = 20.0          # m flown east with MPC_XY_VEL_MAX = 1.5 m/s (fly_offboard)
+CAPPED_WINDOW = 3.0        # s of simulated time at the capped leg's end whose speed is measured
 
 
 def sim_now(c: Client) -> float:
@@ -518,7 +520,12 @@ def fly_offboard(vehicle, listener, kit) -> OffboardFlight:
     m["capped"] = sim_now(c)
     c.param.set_param_float("MPC_XY_VEL_MAX", 1.5)
     c.offboard.set_velocity_ned(VelocityNedYaw(0.0, 4.0, 0.0, 0.0))
-    wait(lambda: ne(c.truths[-1])[1] > 22.0, PHASE_TIMEOUT, "22 m east, capped", c.state)
+    # The capped leg: CAPPED_LEG m east from where the client's latest truth puts the vehicle once both are
+    # sent. That truth lags the vehicle on a busy machine (at 10x, 0.1 s of wall time is 1 s of flight), and so
+    # does the parameter's round trip, so only the leg's last CAPPED_WINDOW s are sure to be capped: up to
+    # (CAPPED_LEG - 1.5 x CAPPED_WINDOW) / 2 = 7.75 s of flight (0.78 s of wall time) of lag still leave them so.
+    east = ne(c.truths[-1])[1]
+    wait(lambda: ne(c.truths[-1])[1] > east + CAPPED_LEG, PHASE_TIMEOUT, f"{CAPPED_LEG:g} m east, capped", c.state)
     m["stop"] = sim_now(c)
     c.offboard.set_velocity_ned(VelocityNedYaw(0.0, 0.0, 0.0, 0.0))
     time.sleep(0.3)
@@ -564,8 +571,8 @@ def _texts(listener, since: float) -> list[str]:
 def test_offboard_setpoints_and_the_failsafes_when_they_stop(launch_vehicle, mavlink_client, protocol_kit):
     """OFFBOARD: DO_SET_MODE OFFBOARD before any setpoint is refused (TEMPORARILY_REJECTED); with MAVSDK's
     stream it is entered and the position setpoint (10 m north, 5 m up) is reached within 0.5 m; velocity
-    2 m/s east is flown at 2 m/s (SPEED_TOL); 4 m/s east with MPC_XY_VEL_MAX = 1.5 m/s at 1.5 m/s; the
-    altitude holds 5 m (ALT_TOL) throughout.
+    2 m/s east is flown at 2 m/s (SPEED_TOL); 4 m/s east with MPC_XY_VEL_MAX = 1.5 m/s at 1.5 m/s (over the
+    last CAPPED_WINDOW s of a CAPPED_LEG m leg); the altitude holds 5 m (ALT_TOL) throughout.
 
     Then the client is destroyed: its setpoints stop (while it is being destroyed, at 20 Hz until then), so
     0.5 s (below 2 Hz) + COM_OF_LOSS_T (1 s) later the vehicle leaves OFFBOARD for Hold (COM_OBL_RC_ACT 5),
@@ -600,7 +607,7 @@ def test_offboard_setpoints_and_the_failsafes_when_they_stop(launch_vehicle, mav
     assert f.values["refused"] is not None and f.values["refused"].result == mav.MAV_RESULT_TEMPORARILY_REJECTED
     assert FlightMode.OFFBOARD in c.modes_between(m["position"], m["stop"])
     free = cruise_speed(window(c, m["velocity"] + 1.5, m["capped"]))
-    capped = cruise_speed(window(c, m["capped"] + 1.5, m["stop"]))
+    capped = cruise_speed(window(c, m["stop"] - CAPPED_WINDOW, m["stop"]))   # the leg's end (fly_offboard)
     assert free == pytest.approx(2.0, abs=SPEED_TOL), free
     assert capped == pytest.approx(1.5, abs=SPEED_TOL), capped
     for t in window(c, m["velocity"], m["stop"]):
