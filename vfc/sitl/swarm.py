@@ -194,8 +194,8 @@ class Swarm:
         return (float(o[0] + p[0]), float(o[1] + p[1]), float(o[2] + p[2]))
 
     def world_positions(self) -> np.ndarray:
-        """Every vehicle's true position in the swarm frame, ENU [m], shape (N, 3)."""
-        return np.array([sim.quad.position for sim in self.sims]) + self.origins
+        """Every vehicle's true position in the swarm frame, ENU [m], shape (N, 3) (``world_points`` as an array)."""
+        return np.array(self.world_points())
 
     def _refresh_reach(self) -> None:
         self._radii = [sim.airframe.arm_length for sim in self.sims]
